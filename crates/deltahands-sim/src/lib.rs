@@ -1,0 +1,1 @@
+//! Physics lands with the physics issue.
