@@ -1,1 +1,17 @@
+//! Python bindings of DeltaHands: conversion and error mapping only; every computation
+//! is in `deltahands-core` (and `deltahands-sim`).
 
+mod arrays;
+mod errors;
+mod hand;
+mod kinematics;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    kinematics::register(m)?;
+    hand::register(m)?;
+    Ok(())
+}

@@ -1,0 +1,24 @@
+"""DeltaHands gym: soft Delta-robot hands, simulated in Rust, for reinforcement learning.
+
+>>> import deltahands as dh
+>>> hand = dh.HandSpec.preset("paper-9")
+>>> hand.num_actuators
+9
+"""
+
+from . import kinematics, synergies
+from ._native import HandSpec, __version__
+from .errors import ArgumentError, ConfigError, DeltaHandsError, UnknownNameError
+from .synergies import Synergy
+
+__all__ = [
+    "HandSpec",
+    "Synergy",
+    "kinematics",
+    "synergies",
+    "DeltaHandsError",
+    "ConfigError",
+    "UnknownNameError",
+    "ArgumentError",
+    "__version__",
+]

@@ -1,0 +1,22 @@
+"""Resolve the ``hand=`` argument used across the package."""
+
+from __future__ import annotations
+
+import os
+
+from ._native import HandSpec
+from .errors import ArgumentError
+
+
+def resolve_hand(hand) -> HandSpec:
+    """A ``HandSpec`` from a spec, a preset name, or the path of a TOML file."""
+    if isinstance(hand, HandSpec):
+        return hand
+    if isinstance(hand, os.PathLike) or (isinstance(hand, str) and hand.endswith(".toml")):
+        return HandSpec.from_toml(hand)
+    if isinstance(hand, str):
+        return HandSpec.preset(hand)
+    raise ArgumentError(
+        f"argument `hand`: expected a preset name ({', '.join(HandSpec.presets())}), "
+        f"a TOML path or a HandSpec, got {type(hand).__name__}"
+    )

@@ -1,0 +1,31 @@
+import subprocess
+import sys
+
+import pytest
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "deltahands.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_workspace_prints_extents_and_plots(tmp_path):
+    png = tmp_path / "ws.png"
+    r = run("workspace", "--hand", "paper-5", "--plot", str(png))
+    assert r.returncode == 0, r.stderr
+    assert "hand workspace along the finger directions: 124.1 mm" in r.stdout
+    assert png.stat().st_size > 10_000
+
+
+def test_workspace_sweep(tmp_path):
+    png = tmp_path / "sweep.png"
+    r = run("workspace", "--sweep", "--plot", str(png))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("D_b =") == 9
+    assert png.exists()
+
+
+@pytest.mark.parametrize("hand", ["paper-7", "missing.toml"])
+def test_workspace_bad_hand_is_a_clean_error(hand):
+    r = run("workspace", "--hand", hand)
+    assert r.returncode == 2
+    assert "error" in r.stderr and "Traceback" not in r.stderr
