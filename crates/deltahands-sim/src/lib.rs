@@ -1,1 +1,16 @@
-//! Physics lands with the physics issue.
+//! DeltaHands physics: rapier3d worlds with soft Delta fingertips, objects, and the
+//! paper's characterisation experiments.
+
+pub mod actuator;
+pub mod compliance;
+mod convert;
+pub mod experiments;
+pub mod scene;
+pub mod schedule;
+pub mod world;
+
+pub use actuator::{Actuator, ActuatorParams};
+pub use compliance::{ComplianceParams, FingerCompliance};
+pub use scene::{ObjectSpec, SceneSpec, Shape, TableSpec};
+pub use schedule::Schedule;
+pub use world::{PhysicsParams, Snapshot, World};

@@ -1,0 +1,710 @@
+//! A rapier3d world holding one DeltaHand, a table and objects.
+//!
+//! The palm is a kinematic body at the mount pose, moved toward a commanded pose at
+//! bounded speed (as a robot arm would carry it). Each fingertip is a dynamic body (the
+//! platform plus the TPU tip, a sphere at the tip offset) tied to the palm by a
+//! six-axis joint whose motors are the finger's compliance: per finger-frame axis a
+//! spring toward `FK(measured actuators)` with the stiffness of
+//! [`crate::compliance`], capped sideways at the buckling force, and angular springs
+//! against tilt. rapier solves these springs implicitly, so they stay stable at the
+//! schedule's step. The links themselves are not collision shapes.
+
+use deltahands_core::{Error, Hand, Problem, Result};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::actuator::{Actuator, ActuatorParams};
+use crate::compliance::{ComplianceParams, FingerCompliance};
+use crate::convert;
+use crate::scene::{SceneSpec, Shape};
+use crate::schedule::Schedule;
+
+/// Physical parameters of a world; every field can be randomised per episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsParams {
+    pub schedule: Schedule,
+    pub actuator: ActuatorParams,
+    pub compliance: ComplianceParams,
+    /// Moving mass of one fingertip (platform, tip and a share of the links), kg.
+    pub tip_mass: f64,
+    /// Friction coefficient of the TPU tip.
+    pub tip_friction: f64,
+    /// Largest palm speed when its pose is commanded, m/s.
+    pub palm_max_speed: f64,
+    /// Largest palm angular speed, rad/s.
+    pub palm_max_angular_speed: f64,
+    /// Gravity along world -z, m/s^2.
+    pub gravity: f64,
+    /// An object farther than this from the palm is an escape (a physics error), m.
+    pub escape_distance: f64,
+}
+
+impl Default for PhysicsParams {
+    fn default() -> Self {
+        Self {
+            schedule: Schedule::DEFAULT,
+            actuator: ActuatorParams::default(),
+            compliance: ComplianceParams::default(),
+            tip_mass: 0.004,
+            tip_friction: 0.8,
+            palm_max_speed: 0.1,
+            palm_max_angular_speed: 1.0,
+            gravity: 9.81,
+            escape_distance: 0.5,
+        }
+    }
+}
+
+impl PhysicsParams {
+    pub fn problems(&self) -> Vec<Problem> {
+        let mut out = Vec::new();
+        let mut pos = |f: &str, v: f64| {
+            if !v.is_finite() || v <= 0.0 {
+                out.push(Problem::new(f, format!("must be finite and > 0, got {v}")));
+            }
+        };
+        pos("schedule.dt", self.schedule.dt);
+        pos("schedule.length_unit", self.schedule.length_unit);
+        pos(
+            "schedule.contact_frequency",
+            self.schedule.contact_frequency,
+        );
+        pos("actuator.max_speed", self.actuator.max_speed);
+        pos("compliance.k_axial", self.compliance.k_axial);
+        pos("compliance.k_bend", self.compliance.k_bend);
+        pos("compliance.theta_c", self.compliance.theta_c);
+        pos("compliance.buckling_force", self.compliance.buckling_force);
+        pos("compliance.tilt_stiffness", self.compliance.tilt_stiffness);
+        pos("tip_mass", self.tip_mass);
+        pos("palm_max_speed", self.palm_max_speed);
+        pos("palm_max_angular_speed", self.palm_max_angular_speed);
+        pos("escape_distance", self.escape_distance);
+        let mut nonneg = |f: &str, v: f64| {
+            if !v.is_finite() || v < 0.0 {
+                out.push(Problem::new(f, format!("must be finite and >= 0, got {v}")));
+            }
+        };
+        nonneg("actuator.lag", self.actuator.lag);
+        nonneg("compliance.damping_ratio", self.compliance.damping_ratio);
+        nonneg("tip_friction", self.tip_friction);
+        nonneg("gravity", self.gravity);
+        if self.schedule.solver_iterations == 0 || self.schedule.solver_iterations > 64 {
+            out.push(Problem::new(
+                "schedule.solver_iterations",
+                format!("allowed 1..=64, got {}", self.schedule.solver_iterations),
+            ));
+        }
+        out
+    }
+}
+
+/// The rapier state of a world and everything else that changes as it steps: cloning it
+/// is a snapshot.
+#[derive(Clone)]
+pub struct Snapshot {
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    joints: ImpulseJointSet,
+    multibody: MultibodyJointSet,
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    soft: SoftBodySet,
+    actuators: Vec<Actuator>,
+    palm: Isometry3<f64>,
+    palm_target: Isometry3<f64>,
+    tip_force: Vec<Vector3<f64>>,
+    time: f64,
+    error: Option<String>,
+}
+
+struct Handles {
+    palm: RigidBodyHandle,
+    tips: Vec<RigidBodyHandle>,
+    tip_colliders: Vec<ColliderHandle>,
+    joints: Vec<ImpulseJointHandle>,
+    objects: Vec<RigidBodyHandle>,
+}
+
+pub struct World {
+    hand: Hand,
+    params: PhysicsParams,
+    s: Snapshot,
+    h: Handles,
+    pipeline: PhysicsPipeline,
+    ccd: CCDSolver,
+    integration: IntegrationParameters,
+    /// Collision group of the palm and the fingertips (they do not collide with each other's
+    /// palm), and of the rest.
+    steps_since_sense: usize,
+    force_acc: Vec<Vector3<f64>>,
+    /// Moment of inertia of a fingertip about its platform centre (its centre of mass),
+    /// kg m^2.
+    tip_inertia: f64,
+}
+
+const GROUP_HAND: Group = Group::GROUP_1;
+const GROUP_TIPS: Group = Group::GROUP_2;
+const GROUP_WORLD: Group = Group::GROUP_3;
+
+pub fn rpy_rotation(rpy: [f64; 3]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2])
+}
+
+fn collider_for(shape: &Shape) -> Result<ColliderBuilder> {
+    Ok(match shape {
+        Shape::Box { half_extents: h } => {
+            ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
+        }
+        Shape::Sphere { radius } => ColliderBuilder::ball(*radius as f32),
+        Shape::Cylinder {
+            radius,
+            half_height,
+        } => ColliderBuilder::cylinder(*half_height as f32, *radius as f32).rotation(Vector::new(
+            std::f32::consts::FRAC_PI_2,
+            0.0,
+            0.0,
+        )),
+        Shape::Capsule {
+            radius,
+            half_height,
+        } => ColliderBuilder::capsule_z(*half_height as f32, *radius as f32),
+        Shape::ConvexHull { points } => {
+            let pts: Vec<Vector> = points
+                .iter()
+                .map(|p| Vector::new(p[0] as f32, p[1] as f32, p[2] as f32))
+                .collect();
+            ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
+                Error::Config(vec![Problem::new(
+                    "shape.points",
+                    "the points are degenerate (coplanar or repeated)",
+                )])
+            })?
+        }
+    })
+}
+
+impl World {
+    /// Build a world. Every problem with the scene or parameters is reported at once.
+    pub fn new(hand: Hand, scene: &SceneSpec, params: PhysicsParams) -> Result<World> {
+        let mut problems = scene.problems();
+        problems.extend(params.problems());
+        if !problems.is_empty() {
+            return Err(Error::Config(problems));
+        }
+        let mut bodies = RigidBodySet::new();
+        let mut colliders = ColliderSet::new();
+        let mut joints = ImpulseJointSet::new();
+        let spec = hand.spec();
+        let mount = Isometry3::from_parts(
+            Translation3::from(Vector3::from(spec.mount.position)),
+            rpy_rotation(spec.mount.rpy),
+        );
+        let world_groups = InteractionGroups::new(
+            GROUP_WORLD,
+            GROUP_WORLD | GROUP_TIPS | GROUP_HAND,
+            InteractionTestMode::And,
+        );
+        if let Some(t) = &scene.table {
+            let hz = 0.02;
+            let body = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
+                0.0,
+                0.0,
+                (t.height - hz) as f32,
+            )));
+            colliders.insert_with_parent(
+                ColliderBuilder::cuboid(0.5, 0.5, hz as f32)
+                    .friction(t.friction as f32)
+                    .friction_combine_rule(CoefficientCombineRule::Min)
+                    .collision_groups(world_groups),
+                body,
+                &mut bodies,
+            );
+        }
+        let palm =
+            bodies.insert(RigidBodyBuilder::kinematic_position_based().pose(convert::pose(&mount)));
+        // The palm plate behind the finger bases, 10 mm thick; it meets objects but not tips.
+        let half = (spec.layout.radius + 0.02) as f32;
+        colliders.insert_with_parent(
+            ColliderBuilder::cuboid(half, half, 0.005)
+                .translation(Vector::new(0.0, 0.0, -0.005))
+                .collision_groups(InteractionGroups::new(
+                    GROUP_HAND,
+                    GROUP_WORLD,
+                    InteractionTestMode::And,
+                )),
+            palm,
+            &mut bodies,
+        );
+        let n = hand.num_fingers();
+        let m = hand.num_actuators();
+        let start = vec![0.0; m];
+        let mut tips = Vec::with_capacity(n);
+        let mut tip_colliders = Vec::with_capacity(n);
+        let mut joint_handles = Vec::with_capacity(n);
+        let tip = spec.tip;
+        for k in 0..n {
+            let frame = hand.frames()[k];
+            let frame_iso = Isometry3::from_parts(
+                Translation3::from(frame.origin),
+                UnitQuaternion::from_matrix(&frame.rotation),
+            );
+            let p = hand
+                .geometry(k)
+                .fk(&hand.finger_actuation(k, &start))
+                .expect("in stroke");
+            let body_pose = mount * frame_iso * Translation3::from(p);
+            // The mass sits at the platform centre, where the legs hold it; the contact
+            // sphere is offset from it, so a tip load tilts the platform.
+            let inertia = (0.4 * params.tip_mass * tip.radius * tip.radius) as f32;
+            let body = bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .pose(convert::pose(&body_pose))
+                    .additional_mass_properties(MassProperties::new(
+                        Vector::ZERO,
+                        params.tip_mass as f32,
+                        Vector::splat(inertia),
+                    ))
+                    .can_sleep(false),
+            );
+            let c = colliders.insert_with_parent(
+                ColliderBuilder::ball(tip.radius as f32)
+                    .translation(convert::vec(&Vector3::from(tip.offset)))
+                    .density(0.0)
+                    .friction(params.tip_friction as f32)
+                    .friction_combine_rule(CoefficientCombineRule::Min)
+                    .collision_groups(InteractionGroups::new(
+                        GROUP_TIPS,
+                        GROUP_WORLD | GROUP_TIPS,
+                        InteractionTestMode::And,
+                    )),
+                body,
+                &mut bodies,
+            );
+            let mut joint = GenericJointBuilder::new(JointAxesMask::ANG_AXES)
+                .local_frame1(convert::pose(&frame_iso))
+                .local_frame2(Pose::IDENTITY)
+                .build();
+            for axis in [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ] {
+                joint.set_motor_model(axis, MotorModel::ForceBased);
+            }
+            let jh = joints.insert(palm, body, joint, true);
+            tips.push(body);
+            tip_colliders.push(c);
+            joint_handles.push(jh);
+        }
+        let mut objects = Vec::new();
+        for o in &scene.objects {
+            let pose = Isometry3::from_parts(
+                Translation3::from(Vector3::from(o.position)),
+                rpy_rotation(o.rpy),
+            );
+            let builder = if o.fixed {
+                RigidBodyBuilder::fixed()
+            } else if o.kinematic {
+                RigidBodyBuilder::kinematic_position_based()
+            } else {
+                RigidBodyBuilder::dynamic().can_sleep(false)
+            };
+            let body = bodies.insert(builder.pose(convert::pose(&pose)));
+            colliders.insert_with_parent(
+                collider_for(&o.shape)?
+                    .mass(o.mass as f32)
+                    .friction(o.friction as f32)
+                    .friction_combine_rule(CoefficientCombineRule::Min)
+                    .collision_groups(world_groups),
+                body,
+                &mut bodies,
+            );
+            objects.push(body);
+        }
+        let mut integration = IntegrationParameters::default();
+        integration.dt = params.schedule.dt as f32;
+        integration.num_solver_iterations = params.schedule.solver_iterations;
+        integration.length_unit = params.schedule.length_unit as f32;
+        // Contacts of light fingertips need stiffer regularisation than rapier's
+        // game-tuned default (30 / 60 Hz, mass-scaled): at 4 g and 60 Hz a tip pushing
+        // with 5 N would sink 6 mm into a plate.
+        let soft = SpringCoefficients::new(params.schedule.contact_frequency as f32, 1.0);
+        integration.contact_softness = soft;
+        integration.static_contact_softness = soft;
+        integration.friction_model = FrictionModel::Coulomb;
+        let actuators = (0..m).map(|_| Actuator::at(0.0)).collect();
+        let mut world = World {
+            hand,
+            params,
+            s: Snapshot {
+                bodies,
+                colliders,
+                joints,
+                multibody: MultibodyJointSet::new(),
+                islands: IslandManager::new(),
+                broad_phase: BroadPhaseBvh::new(),
+                narrow_phase: NarrowPhase::new(),
+                soft: SoftBodySet::new(),
+                actuators,
+                palm: mount,
+                palm_target: mount,
+                tip_force: vec![Vector3::zeros(); n],
+                time: 0.0,
+                error: None,
+            },
+            h: Handles {
+                palm,
+                tips,
+                tip_colliders,
+                joints: joint_handles,
+                objects,
+            },
+            pipeline: PhysicsPipeline::new(),
+            ccd: CCDSolver::new(),
+            integration,
+            steps_since_sense: 0,
+            force_acc: vec![Vector3::zeros(); n],
+            tip_inertia: 0.4 * params.tip_mass * tip.radius * tip.radius,
+        };
+        world.update_fingers();
+        Ok(world)
+    }
+
+    pub fn hand(&self) -> &Hand {
+        &self.hand
+    }
+    pub fn params(&self) -> &PhysicsParams {
+        &self.params
+    }
+    pub fn time(&self) -> f64 {
+        self.s.time
+    }
+
+    /// Command actuator targets (m); each is clamped to its stroke, the servo's travel.
+    pub fn set_actuator_targets(&mut self, targets: &[f64]) {
+        let stroke = self.hand.actuator_stroke();
+        for (j, (a, t)) in self.s.actuators.iter_mut().zip(targets).enumerate() {
+            a.target = t.clamp(0.0, stroke[j]);
+        }
+    }
+
+    /// Put the actuators at `positions` at once (a reset), targets included, and the
+    /// fingertips at their FK poses at rest.
+    pub fn place_actuators(&mut self, positions: &[f64]) {
+        let stroke = self.hand.actuator_stroke().to_vec();
+        for (j, (a, p)) in self.s.actuators.iter_mut().zip(positions).enumerate() {
+            *a = Actuator::at(p.clamp(0.0, stroke[j]));
+        }
+        let a: Vec<f64> = self.s.actuators.iter().map(|a| a.position).collect();
+        for k in 0..self.hand.num_fingers() {
+            let pose =
+                self.palm_pose() * self.finger_iso(k) * Translation3::from(self.fk_local(k, &a));
+            let b = &mut self.s.bodies[self.h.tips[k]];
+            b.set_position(convert::pose(&pose), true);
+            b.set_linvel(Vector::ZERO, true);
+            b.set_angvel(Vector::ZERO, true);
+        }
+        self.update_fingers();
+    }
+
+    /// Command the palm pose (world); it moves there at bounded speed.
+    pub fn set_palm_target(&mut self, target: Isometry3<f64>) {
+        self.s.palm_target = target;
+    }
+
+    /// Move the palm at once (a reset).
+    pub fn place_palm(&mut self, pose: Isometry3<f64>) {
+        self.s.palm = pose;
+        self.s.palm_target = pose;
+        self.s.bodies[self.h.palm].set_position(convert::pose(&pose), true);
+    }
+
+    pub fn palm_pose(&self) -> Isometry3<f64> {
+        self.s.palm
+    }
+
+    /// Object i's body: set its pose and velocity (a reset).
+    pub fn place_object(&mut self, i: usize, pose: Isometry3<f64>) {
+        let b = &mut self.s.bodies[self.h.objects[i]];
+        b.set_position(convert::pose(&pose), true);
+        b.set_linvel(Vector::ZERO, true);
+        b.set_angvel(Vector::ZERO, true);
+    }
+
+    fn finger_iso(&self, k: usize) -> Isometry3<f64> {
+        let f = self.hand.frames()[k];
+        Isometry3::from_parts(
+            Translation3::from(f.origin),
+            UnitQuaternion::from_matrix(&f.rotation),
+        )
+    }
+
+    fn fk_local(&self, k: usize, a: &[f64]) -> Vector3<f64> {
+        self.hand
+            .geometry(k)
+            .fk(&self.hand.finger_actuation(k, a))
+            .expect("actuators stay in stroke")
+    }
+
+    /// Compliance of finger k where its platform is now.
+    pub fn compliance(&self, k: usize) -> FingerCompliance {
+        self.params
+            .compliance
+            .at_position(self.hand.geometry(k), &self.platform_in_finger(k))
+    }
+
+    /// Point each fingertip's joint motors at FK(measured actuators) with the compliance
+    /// of that configuration.
+    fn update_fingers(&mut self) {
+        let a: Vec<f64> = self.s.actuators.iter().map(|a| a.position).collect();
+        let zeta = self.params.compliance.damping_ratio;
+        let mass = self.params.tip_mass;
+        for k in 0..self.hand.num_fingers() {
+            let target = self.fk_local(k, &a);
+            let c = self.compliance(k);
+            let joint = self
+                .s
+                .joints
+                .get_mut(self.h.joints[k], false)
+                .expect("joint");
+            let axes = [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ];
+            for (i, axis) in axes.into_iter().enumerate() {
+                let kk = c.axes[i];
+                let d = 2.0 * zeta * (kk * mass).sqrt();
+                joint
+                    .data
+                    .set_motor_position(axis, target[i] as f32, kk as f32, d as f32);
+                let limit = if i < 2 {
+                    c.lateral_limit
+                } else {
+                    f64::from(f32::MAX)
+                };
+                joint.data.set_motor_max_force(axis, limit as f32);
+            }
+            // Tilt: the angular axes are locked softly; rapier's softness is a spring of
+            // natural frequency sqrt(k / I) on the tip's inertia about the platform centre.
+            let freq = (c.tilt / self.tip_inertia).sqrt() / std::f64::consts::TAU;
+            joint.data.softness = SpringCoefficients::new(freq as f32, zeta.max(0.05) as f32);
+        }
+    }
+
+    fn move_palm(&mut self, dt: f64) {
+        let cur = self.s.palm;
+        let tgt = self.s.palm_target;
+        if cur == tgt {
+            self.s.bodies[self.h.palm].set_next_kinematic_position(convert::pose(&cur));
+            return;
+        }
+        let dp = tgt.translation.vector - cur.translation.vector;
+        let max = self.params.palm_max_speed * dt;
+        let step = if dp.norm() > max {
+            dp * (max / dp.norm())
+        } else {
+            dp
+        };
+        let dq = tgt.rotation * cur.rotation.inverse();
+        let angle = dq.angle();
+        let amax = self.params.palm_max_angular_speed * dt;
+        let rot = if angle > amax {
+            cur.rotation.slerp(&tgt.rotation, amax / angle)
+        } else {
+            tgt.rotation
+        };
+        let next = Isometry3::from_parts(Translation3::from(cur.translation.vector + step), rot);
+        self.s.palm = next;
+        self.s.bodies[self.h.palm].set_next_kinematic_position(convert::pose(&next));
+    }
+
+    /// One physics step of `schedule.dt`.
+    pub fn step(&mut self) {
+        if self.s.error.is_some() {
+            return;
+        }
+        let dt = self.params.schedule.dt;
+        let stroke = self.hand.actuator_stroke().to_vec();
+        for (j, a) in self.s.actuators.iter_mut().enumerate() {
+            a.step(&self.params.actuator, stroke[j], dt);
+        }
+        self.update_fingers();
+        self.move_palm(dt);
+        let gravity = Vector::new(0.0, 0.0, -self.params.gravity as f32);
+        let s = &mut self.s;
+        self.pipeline.step(
+            gravity,
+            &self.integration,
+            &mut s.islands,
+            &mut s.broad_phase,
+            &mut s.narrow_phase,
+            &mut s.bodies,
+            &mut s.colliders,
+            &mut s.joints,
+            &mut s.multibody,
+            &mut s.soft,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        s.time += dt;
+        for (k, &c) in self.h.tip_colliders.iter().enumerate() {
+            let mut f = Vector3::zeros();
+            for pair in s.narrow_phase.contact_pairs_with(c) {
+                // Normal impulse (pushing collider 2 along the normal, from 1 to 2) plus
+                // the friction impulse the solver kept, as a world vector on collider 1.
+                let mut on_first = -convert::na(pair.total_impulse());
+                for m in pair.solver_manifolds() {
+                    for p in &m.points {
+                        on_first += convert::na(p.data.warmstart_tangent_world);
+                    }
+                }
+                f += if pair.collider1 == c {
+                    on_first
+                } else {
+                    -on_first
+                };
+            }
+            self.force_acc[k] += f / dt;
+        }
+        self.steps_since_sense += 1;
+        self.check();
+    }
+
+    /// `n` physics steps; the contact forces reported afterwards are their mean.
+    pub fn steps(&mut self, n: usize) {
+        for f in &mut self.force_acc {
+            *f = Vector3::zeros();
+        }
+        self.steps_since_sense = 0;
+        for _ in 0..n {
+            self.step();
+        }
+        let d = self.steps_since_sense.max(1) as f64;
+        for (o, f) in self.s.tip_force.iter_mut().zip(&self.force_acc) {
+            *o = f / d;
+        }
+    }
+
+    fn check(&mut self) {
+        if !self.pipeline.quarantine().is_empty() {
+            self.s.error = Some("rapier quarantined a body whose state went non-finite".into());
+            return;
+        }
+        let palm = self.s.palm.translation.vector;
+        let limit = self.params.escape_distance;
+        for &b in self.h.tips.iter().chain(&self.h.objects) {
+            let body = &self.s.bodies[b];
+            let p = convert::na(body.translation());
+            let v = convert::na(body.linvel());
+            if !p.iter().chain(v.iter()).all(|x| x.is_finite()) {
+                self.s.error = Some("non-finite body state".into());
+                return;
+            }
+            if (p - palm).norm() > limit {
+                self.s.error = Some(format!("a body escaped {limit} m from the palm"));
+                return;
+            }
+        }
+    }
+
+    /// Why the world stopped, if it did: the episode must end.
+    pub fn physics_error(&self) -> Option<&str> {
+        self.s.error.as_deref()
+    }
+
+    /// Corrupt the state on purpose (tests of error handling).
+    pub fn inject_fault(&mut self) {
+        let b = &mut self.s.bodies[self.h.tips[0]];
+        b.set_linvel(Vector::new(f32::NAN, 0.0, 0.0), true);
+    }
+
+    /// Measured actuator positions, m.
+    pub fn actuator_positions(&self) -> Vec<f64> {
+        self.s.actuators.iter().map(|a| a.position).collect()
+    }
+    /// Current actuator targets, m.
+    pub fn actuator_targets(&self) -> Vec<f64> {
+        self.s.actuators.iter().map(|a| a.target).collect()
+    }
+
+    /// Pose of fingertip body k (the platform) in the world.
+    pub fn tip_body_pose(&self, k: usize) -> Isometry3<f64> {
+        convert::na_pose(self.s.bodies[self.h.tips[k]].position())
+    }
+
+    /// Platform centre of finger k in its finger frame (as FK reports it).
+    pub fn platform_in_finger(&self, k: usize) -> Vector3<f64> {
+        let w = self.tip_body_pose(k).translation.vector;
+        (self.palm_pose() * self.finger_iso(k))
+            .inverse_transform_point(&w.into())
+            .coords
+    }
+
+    /// Compliance deflection of finger k: platform minus FK target, finger frame, m.
+    pub fn deflection(&self, k: usize) -> Vector3<f64> {
+        let a = self.actuator_positions();
+        self.platform_in_finger(k) - self.fk_local(k, &a)
+    }
+
+    /// Tilt of platform k relative to its finger frame, rad (rotation angle).
+    pub fn tilt(&self, k: usize) -> f64 {
+        let rel = (self.palm_pose() * self.finger_iso(k)).rotation.inverse()
+            * self.tip_body_pose(k).rotation;
+        rel.angle()
+    }
+
+    /// Centre of the contact sphere of finger k in the world.
+    pub fn tip_position(&self, k: usize) -> Vector3<f64> {
+        let pose = self.tip_body_pose(k);
+        (pose * nalgebra::Point3::from(Vector3::from(self.hand.spec().tip.offset))).coords
+    }
+
+    /// Contact force on fingertip k, world frame, N: the mean over the last `steps` call.
+    pub fn tip_force(&self, k: usize) -> Vector3<f64> {
+        self.s.tip_force[k]
+    }
+
+    pub fn num_objects(&self) -> usize {
+        self.h.objects.len()
+    }
+    pub fn object_pose(&self, i: usize) -> Isometry3<f64> {
+        convert::na_pose(self.s.bodies[self.h.objects[i]].position())
+    }
+    pub fn object_velocity(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let b = &self.s.bodies[self.h.objects[i]];
+        (convert::na(b.linvel()), convert::na(b.angvel()))
+    }
+
+    /// Apply an external force (N, world) to fingertip k for the next step only.
+    pub fn push_tip(&mut self, k: usize, force: Vector3<f64>) {
+        let b = &mut self.s.bodies[self.h.tips[k]];
+        b.reset_forces(true);
+        b.add_force(convert::vec(&force), true);
+    }
+
+    /// Total kinetic energy of the dynamic bodies, J.
+    pub fn kinetic_energy(&self) -> f64 {
+        self.h
+            .tips
+            .iter()
+            .chain(&self.h.objects)
+            .map(|&b| {
+                let body = &self.s.bodies[b];
+                let v = convert::na(body.linvel());
+                0.5 * body.mass() as f64 * v.norm_squared()
+            })
+            .sum()
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        self.s.clone()
+    }
+
+    /// Restore a snapshot taken from this world.
+    pub fn restore(&mut self, snap: &Snapshot) {
+        self.s.clone_from(snap);
+        self.pipeline = PhysicsPipeline::new();
+    }
+
+    /// Move a kinematic object to `pose` over the next step.
+    pub fn move_kinematic_object(&mut self, i: usize, pose: Isometry3<f64>) {
+        self.s.bodies[self.h.objects[i]].set_next_kinematic_position(convert::pose(&pose));
+    }
+}
