@@ -5,7 +5,9 @@ pub mod actuator;
 pub mod compliance;
 mod convert;
 pub mod experiments;
+pub mod grasp;
 pub mod scene;
+pub mod scenes;
 pub mod schedule;
 pub mod world;
 

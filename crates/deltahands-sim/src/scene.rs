@@ -88,6 +88,36 @@ fn positive(out: &mut Vec<Problem>, field: String, v: f64, unit: &str) {
     }
 }
 
+/// Largest distance of a point from the plane through three well-spread points, m.
+fn hull_thickness(points: &[[f64; 3]]) -> f64 {
+    use nalgebra::Vector3;
+    let p: Vec<Vector3<f64>> = points.iter().map(|q| Vector3::from(*q)).collect();
+    let far = |from: &Vector3<f64>| {
+        p.iter()
+            .copied()
+            .max_by(|a, b| (a - from).norm().total_cmp(&(b - from).norm()))
+            .unwrap()
+    };
+    let a = p[0];
+    let b = far(&a);
+    let ab = (b - a).normalize();
+    let c = p
+        .iter()
+        .copied()
+        .max_by(|x, y| {
+            let dx = (x - a) - ab * ab.dot(&(x - a));
+            let dy = (y - a) - ab * ab.dot(&(y - a));
+            dx.norm().total_cmp(&dy.norm())
+        })
+        .unwrap();
+    let n = ab.cross(&(c - a));
+    if n.norm() < 1e-12 {
+        return 0.0;
+    }
+    let n = n.normalize();
+    p.iter().map(|x| n.dot(&(x - a)).abs()).fold(0.0, f64::max)
+}
+
 impl Shape {
     fn problems(&self, prefix: &str, out: &mut Vec<Problem>) {
         match self {
@@ -113,6 +143,11 @@ impl Shape {
                     out.push(Problem::new(
                         format!("{prefix}.points"),
                         format!("need at least 4 finite points, got {}", points.len()),
+                    ));
+                } else if hull_thickness(points) < 1e-6 {
+                    out.push(Problem::new(
+                        format!("{prefix}.points"),
+                        "the points are coplanar: the hull has no volume",
                     ));
                 }
             }

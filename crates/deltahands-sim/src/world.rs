@@ -153,6 +153,38 @@ pub fn rpy_rotation(rpy: [f64; 3]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2])
 }
 
+/// Total impulse of one contact point on collider 1 over the step: the normal impulse
+/// and the friction impulse of every solver pass (position-correcting passes included:
+/// with soft contacts they carry much of a steady load).
+///
+/// rapier keeps the total friction impulse in the contact's own tangent basis, which it
+/// does not store, and the final pass's friction as a world vector in that same basis;
+/// the basis follows from comparing the two.
+fn contact_impulse(n: &Vector3<f64>, d: &ContactData) -> Vector3<f64> {
+    let normal = -n * d.impulse as f64;
+    let w = convert::na(d.warmstart_tangent_world);
+    let last = Vector3::new(
+        d.warmstart_tangent_impulse.x as f64,
+        d.warmstart_tangent_impulse.y as f64,
+        0.0,
+    );
+    let total = Vector3::new(d.tangent_impulse.x as f64, d.tangent_impulse.y as f64, 0.0);
+    if last.xy().norm() < 1e-12 || w.norm() < 1e-12 {
+        return normal;
+    }
+    let e1 = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = (e1 - n * n.dot(&e1)).normalize();
+    let e2 = n.cross(&e1);
+    let phi = w.dot(&e2).atan2(w.dot(&e1)) - last.y.atan2(last.x);
+    let t1 = e1 * phi.cos() + e2 * phi.sin();
+    let t2 = n.cross(&t1);
+    normal + t1 * total.x + t2 * total.y
+}
+
 fn collider_for(shape: &Shape) -> Result<ColliderBuilder> {
     Ok(match shape {
         Shape::Box { half_extents: h } => {
@@ -258,7 +290,9 @@ impl World {
             let body_pose = mount * frame_iso * Translation3::from(p);
             // The mass sits at the platform centre, where the legs hold it; the contact
             // sphere is offset from it, so a tip load tilts the platform.
-            let inertia = (0.4 * params.tip_mass * tip.radius * tip.radius) as f32;
+            let inertia = (params.tip_mass
+                * (Vector3::from(tip.offset).norm_squared() + 0.4 * tip.radius * tip.radius))
+                as f32;
             let body = bodies.insert(
                 RigidBodyBuilder::dynamic()
                     .pose(convert::pose(&body_pose))
@@ -320,17 +354,22 @@ impl World {
             );
             objects.push(body);
         }
-        let mut integration = IntegrationParameters::default();
-        integration.dt = params.schedule.dt as f32;
-        integration.num_solver_iterations = params.schedule.solver_iterations;
-        integration.length_unit = params.schedule.length_unit as f32;
-        // Contacts of light fingertips need stiffer regularisation than rapier's
+        // Contacts of light fingertips need much stiffer regularisation than rapier's
         // game-tuned default (30 / 60 Hz, mass-scaled): at 4 g and 60 Hz a tip pushing
-        // with 5 N would sink 6 mm into a plate.
+        // with 5 N would sink several millimetres into a plate. Coulomb friction per
+        // contact point, solved in the position-correcting pass too, holds a pinched cube
+        // without creep, and rapier then keeps every pass's friction impulse (sensing).
         let soft = SpringCoefficients::new(params.schedule.contact_frequency as f32, 1.0);
-        integration.contact_softness = soft;
-        integration.static_contact_softness = soft;
-        integration.friction_model = FrictionModel::Coulomb;
+        let integration = IntegrationParameters {
+            dt: params.schedule.dt as f32,
+            num_solver_iterations: params.schedule.solver_iterations,
+            length_unit: params.schedule.length_unit as f32,
+            contact_softness: soft,
+            static_contact_softness: soft,
+            friction_model: FrictionModel::Coulomb,
+            friction_in_bias_pass: true,
+            ..Default::default()
+        };
         let actuators = (0..m).map(|_| Actuator::at(0.0)).collect();
         let mut world = World {
             hand,
@@ -363,7 +402,8 @@ impl World {
             integration,
             steps_since_sense: 0,
             force_acc: vec![Vector3::zeros(); n],
-            tip_inertia: 0.4 * params.tip_mass * tip.radius * tip.radius,
+            tip_inertia: params.tip_mass
+                * (Vector3::from(tip.offset).norm_squared() + 0.4 * tip.radius * tip.radius),
         };
         world.update_fingers();
         Ok(world)
@@ -411,11 +451,13 @@ impl World {
         self.s.palm_target = target;
     }
 
-    /// Move the palm at once (a reset).
+    /// Move the palm at once (a reset); the fingertips come along, at rest.
     pub fn place_palm(&mut self, pose: Isometry3<f64>) {
         self.s.palm = pose;
         self.s.palm_target = pose;
         self.s.bodies[self.h.palm].set_position(convert::pose(&pose), true);
+        let a = self.actuator_positions();
+        self.place_actuators(&a);
     }
 
     pub fn palm_pose(&self) -> Isometry3<f64> {
@@ -547,12 +589,11 @@ impl World {
         for (k, &c) in self.h.tip_colliders.iter().enumerate() {
             let mut f = Vector3::zeros();
             for pair in s.narrow_phase.contact_pairs_with(c) {
-                // Normal impulse (pushing collider 2 along the normal, from 1 to 2) plus
-                // the friction impulse the solver kept, as a world vector on collider 1.
-                let mut on_first = -convert::na(pair.total_impulse());
+                let mut on_first = Vector3::zeros();
                 for m in pair.solver_manifolds() {
+                    let n = convert::na(m.data.normal);
                     for p in &m.points {
-                        on_first += convert::na(p.data.warmstart_tangent_world);
+                        on_first += contact_impulse(&n, &p.data);
                     }
                 }
                 f += if pair.collider1 == c {

@@ -54,13 +54,9 @@ fn centre_is_stronger_than_boundary_normal_and_lateral() {
     };
     let (c, b) = split(0);
     assert!(c > 1.2 * b, "normal: centre {c:.2} N, boundary {b:.2} N");
-    for d in 1..5 {
+    for (d, (name, _)) in DIRECTIONS.iter().enumerate().skip(1) {
         let (c, b) = split(d);
-        assert!(
-            c > 1.2 * b,
-            "{}: centre {c:.2} N, boundary {b:.2} N",
-            DIRECTIONS[d].0
-        );
+        assert!(c > 1.2 * b, "{name}: centre {c:.2} N, boundary {b:.2} N");
     }
 }
 
