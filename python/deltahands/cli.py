@@ -35,6 +35,21 @@ def _workspace(args) -> int:
     return 0
 
 
+def _characterize(args) -> int:
+    from . import characterize
+    from .hands import resolve_hand
+
+    hand = resolve_hand(args.hand)
+    fn = {"forces": characterize.forces, "kinematics": characterize.kinematics, "workspace": characterize.workspace}[args.experiment]
+    kwargs = {"plot_dir": args.plot_dir}
+    if args.grid is not None:
+        kwargs["grid"] = args.grid
+    fn(hand, **kwargs)
+    if args.plot_dir:
+        print(f"plots: {args.plot_dir}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -44,6 +59,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--resolution", type=int, default=41, help="samples per actuator (default 41)")
     w.add_argument("--sweep", action="store_true", help="one finger over D_b in {15,20,25} mm and D_l in {35,45,55} mm")
     w.set_defaults(func=_workspace)
+    c = sub.add_parser("characterize", help="run the paper's characterisation experiments in simulation")
+    c.add_argument("experiment", choices=["forces", "kinematics", "workspace"])
+    c.add_argument("--hand", default="paper-9", help="preset name or TOML path; finger 0's geometry is tested")
+    c.add_argument("--plot-dir", help="save PNG figures here")
+    c.add_argument("--grid", type=int, help="actuation grid points per axis (default 5, the paper's grid)")
+    c.set_defaults(func=_characterize)
     return p
 
 

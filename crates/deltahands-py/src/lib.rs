@@ -3,6 +3,7 @@
 
 mod arrays;
 mod errors;
+mod experiments;
 mod hand;
 mod kinematics;
 
@@ -13,5 +14,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     kinematics::register(m)?;
     hand::register(m)?;
+    experiments::register(m)?;
     Ok(())
 }

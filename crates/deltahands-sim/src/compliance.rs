@@ -20,7 +20,8 @@
 //! falls toward the boundary in every direction.
 //!
 //! Sideways the legs buckle: the lateral force saturates at `buckling_force * mean(c_i)`.
-//! The platform tilts against an angular spring `tilt_stiffness * mean(c_i)`.
+//! The platform tilts against an angular spring `tilt_stiffness * mean(c_i)`, and a hard
+//! stop keeps it within `max_deflection` of its target on every axis.
 //!
 //! The stiffness matrix is applied through its diagonal in the finger frame (x, y sideways,
 //! z along the finger); the off-diagonal terms, up to a quarter of the diagonal near the
@@ -32,7 +33,8 @@
 //! # Constants
 //!
 //! Four constants shape the force profile (`k_axial`, `k_bend`, `theta_c`,
-//! `buckling_force`); two more set the dynamics (`tilt_stiffness`, `damping_ratio`). All
+//! `buckling_force`); three more set the dynamics and limits (`tilt_stiffness`,
+//! `damping_ratio`, `max_deflection`), not fitted to any measurement. All
 //! are global and were fitted at the paper geometry (`D_b = 20`, `D_l = 45` mm) only,
 //! against the paper's normal average (5.32 N), lateral averages (0.59 to 0.76 N) and
 //! buckling forces (1.5 to 2.3 N); every other geometry is a prediction.
@@ -56,6 +58,9 @@ pub struct ComplianceParams {
     pub tilt_stiffness: f64,
     /// Damping of every compliance axis as a fraction of critical damping.
     pub damping_ratio: f64,
+    /// Largest deflection of the platform from its target along any finger axis, m: a
+    /// buckled leg folds but still ties the tip to the palm.
+    pub max_deflection: f64,
 }
 
 impl Default for ComplianceParams {
@@ -67,6 +72,7 @@ impl Default for ComplianceParams {
             buckling_force: 2.6,
             tilt_stiffness: 2.0,
             damping_ratio: 0.7,
+            max_deflection: 0.012,
         }
     }
 }

@@ -118,8 +118,18 @@ impl Rig {
         w.steps(5);
         let mut plate = w.object_pose(0);
         let step = 0.00005;
-        for _ in 0..400 {
-            if Self::force_along(&w, dir) >= TOUCH {
+        // Stop at the touch force, or 3 mm past the first contact: a finger near the
+        // edge of a weak design softens as it is pushed and may never reach 0.2 N.
+        let mut contact_at = None;
+        for i in 0..400 {
+            let f = Self::force_along(&w, dir);
+            if f >= TOUCH {
+                break;
+            }
+            if f > 0.0 && contact_at.is_none() {
+                contact_at = Some(i);
+            }
+            if contact_at.is_some_and(|c| (i - c) as f64 * step > 0.003) {
                 break;
             }
             plate = Translation3::from(-dir * step) * plate;

@@ -77,6 +77,7 @@ impl PhysicsParams {
         pos("compliance.theta_c", self.compliance.theta_c);
         pos("compliance.buckling_force", self.compliance.buckling_force);
         pos("compliance.tilt_stiffness", self.compliance.tilt_stiffness);
+        pos("compliance.max_deflection", self.compliance.max_deflection);
         pos("tip_mass", self.tip_mass);
         pos("palm_max_speed", self.palm_max_speed);
         pos("palm_max_angular_speed", self.palm_max_angular_speed);
@@ -639,7 +640,11 @@ impl World {
                 return;
             }
             if (p - palm).norm() > limit {
-                self.s.error = Some(format!("a body escaped {limit} m from the palm"));
+                self.s.error = Some(format!(
+                    "a body escaped {limit} m from the palm (at {:.3?} m, speed {:.2} m/s)",
+                    p.as_slice(),
+                    v.norm()
+                ));
                 return;
             }
         }
