@@ -11,6 +11,13 @@ from ._native import HandSpec, __version__
 from .errors import ArgumentError, ConfigError, DeltaHandsError, UnknownNameError
 from .synergies import Synergy
 
+try:  # gymnasium is a dependency; registration is what a user expects on import
+    from .envs import register_envs as _register_envs
+
+    _register_envs()
+except ImportError:  # pragma: no cover
+    pass
+
 __all__ = [
     "HandSpec",
     "Synergy",

@@ -2,6 +2,7 @@
 //! is in `deltahands-core` (and `deltahands-sim`).
 
 mod arrays;
+mod env;
 mod errors;
 mod experiments;
 mod hand;
@@ -15,5 +16,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     kinematics::register(m)?;
     hand::register(m)?;
     experiments::register(m)?;
+    env::register(m)?;
     Ok(())
 }

@@ -2,13 +2,16 @@
 //! paper's characterisation experiments.
 
 pub mod actuator;
+pub mod batch;
 pub mod compliance;
+pub mod control;
 mod convert;
 pub mod experiments;
 pub mod grasp;
 pub mod scene;
 pub mod scenes;
 pub mod schedule;
+pub mod tasks;
 pub mod world;
 
 pub use actuator::{Actuator, ActuatorParams};

@@ -127,6 +127,7 @@ struct Handles {
     tip_colliders: Vec<ColliderHandle>,
     joints: Vec<ImpulseJointHandle>,
     objects: Vec<RigidBodyHandle>,
+    object_colliders: Vec<ColliderHandle>,
 }
 
 pub struct World {
@@ -331,6 +332,7 @@ impl World {
             joint_handles.push(jh);
         }
         let mut objects = Vec::new();
+        let mut object_colliders = Vec::new();
         for o in &scene.objects {
             let pose = Isometry3::from_parts(
                 Translation3::from(Vector3::from(o.position)),
@@ -344,7 +346,7 @@ impl World {
                 RigidBodyBuilder::dynamic().can_sleep(false)
             };
             let body = bodies.insert(builder.pose(convert::pose(&pose)));
-            colliders.insert_with_parent(
+            let ch = colliders.insert_with_parent(
                 collider_for(&o.shape)?
                     .mass(o.mass as f32)
                     .friction(o.friction as f32)
@@ -354,6 +356,7 @@ impl World {
                 &mut bodies,
             );
             objects.push(body);
+            object_colliders.push(ch);
         }
         // Contacts of light fingertips need much stiffer regularisation than rapier's
         // game-tuned default (30 / 60 Hz, mass-scaled): at 4 g and 60 Hz a tip pushing
@@ -397,6 +400,7 @@ impl World {
                 tip_colliders,
                 joints: joint_handles,
                 objects,
+                object_colliders,
             },
             pipeline: PhysicsPipeline::new(),
             ccd: CCDSolver::new(),
@@ -747,6 +751,49 @@ impl World {
     pub fn restore(&mut self, snap: &Snapshot) {
         self.s.clone_from(snap);
         self.pipeline = PhysicsPipeline::new();
+    }
+
+    /// Change a box object's size, mass and friction (per-episode randomisation).
+    pub fn set_object_box(
+        &mut self,
+        i: usize,
+        half_extents: Vector3<f64>,
+        mass: f64,
+        friction: f64,
+    ) {
+        let c = &mut self.s.colliders[self.h.object_colliders[i]];
+        c.set_shape(SharedShape::cuboid(
+            half_extents.x as f32,
+            half_extents.y as f32,
+            half_extents.z as f32,
+        ));
+        c.set_mass(mass as f32);
+        c.set_friction(friction as f32);
+    }
+
+    /// Set the actuators (measured and target) to `actuators` and put each fingertip's
+    /// contact sphere at `tips[k]` (world), at rest: a grasp whose springs are already
+    /// loaded (a reset that starts in a grasp without a closing motion).
+    pub fn place_grasp(&mut self, actuators: &[f64], tips: &[Vector3<f64>]) {
+        let stroke = self.hand.actuator_stroke().to_vec();
+        for (j, (a, p)) in self.s.actuators.iter_mut().zip(actuators).enumerate() {
+            *a = Actuator::at(p.clamp(0.0, stroke[j]));
+        }
+        let offset = Vector3::from(self.hand.spec().tip.offset);
+        for (k, t) in tips.iter().enumerate() {
+            let rot = (self.palm_pose() * self.finger_iso(k)).rotation;
+            let pose = Isometry3::from_parts(Translation3::from(t - rot * offset), rot);
+            let b = &mut self.s.bodies[self.h.tips[k]];
+            b.set_position(convert::pose(&pose), true);
+            b.set_linvel(Vector::ZERO, true);
+            b.set_angvel(Vector::ZERO, true);
+        }
+        self.update_fingers();
+    }
+
+    /// Palm target currently commanded.
+    pub fn palm_target(&self) -> Isometry3<f64> {
+        self.s.palm_target
     }
 
     /// Move a kinematic object to `pose` over the next step.

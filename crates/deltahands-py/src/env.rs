@@ -1,0 +1,221 @@
+//! The batched cube environment. Python validates and converts actions; this layer
+//! copies them in with the GIL held, steps with it released, and copies results out
+//! into fresh arrays (never written again once returned).
+
+use std::sync::Mutex;
+
+use deltahands_sim::batch::BatchEnv;
+use deltahands_sim::control::{ActionMode, Control};
+use deltahands_sim::tasks::cube::{observation_layout, CubeConfig, Start, StepInfo};
+use numpy::{PyArrayDyn, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays::out;
+use crate::errors::{argument, IntoPyResult};
+use crate::hand::PyHandSpec;
+
+#[pyclass(module = "deltahands._native", name = "CubeBatch", frozen)]
+pub struct PyCubeBatch {
+    inner: Mutex<BatchEnv>,
+    layout: Vec<(&'static str, usize, bool)>,
+    n: usize,
+    obs_dim: usize,
+    act_dim: usize,
+}
+
+fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
+    let n = infos.len();
+    let d = PyDict::new(py);
+    d.set_item(
+        "is_success",
+        out(py, &[n], &[], infos.iter().map(|i| i.is_success).collect()),
+    )?;
+    d.set_item(
+        "physics_error",
+        out(
+            py,
+            &[n],
+            &[],
+            infos.iter().map(|i| i.physics_error).collect(),
+        ),
+    )?;
+    d.set_item(
+        "dropped",
+        out(py, &[n], &[], infos.iter().map(|i| i.dropped).collect()),
+    )?;
+    d.set_item(
+        "goal_distance",
+        out(
+            py,
+            &[n],
+            &[],
+            infos.iter().map(|i| i.goal_distance).collect(),
+        ),
+    )?;
+    d.set_item(
+        "yaw_error",
+        out(py, &[n], &[], infos.iter().map(|i| i.yaw_error).collect()),
+    )?;
+    Ok(d)
+}
+
+#[pymethods]
+impl PyCubeBatch {
+    #[new]
+    #[pyo3(signature = (hand, num_envs, num_threads, control="actuators", action_mode="absolute", wrist=false, privileged=true, start="hand", max_episode_steps=100))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        hand: &PyHandSpec,
+        num_envs: usize,
+        num_threads: usize,
+        control: &str,
+        action_mode: &str,
+        wrist: bool,
+        privileged: bool,
+        start: &str,
+        max_episode_steps: usize,
+    ) -> PyResult<Self> {
+        let mut cfg = CubeConfig::new(hand.hand.clone());
+        cfg.control = Control::parse(control).py()?;
+        cfg.action_mode = ActionMode::parse(action_mode).py()?;
+        cfg.wrist = wrist;
+        cfg.privileged = privileged;
+        cfg.start = match start {
+            "hand" => Start::Hand,
+            "table" => Start::Table,
+            _ => {
+                return Err(argument(
+                    "start",
+                    format!("unknown start `{start}`; allowed: hand, table"),
+                ))
+            }
+        };
+        cfg.max_episode_steps = max_episode_steps;
+        let layout = observation_layout(&cfg);
+        let b = BatchEnv::new(cfg, num_envs, num_threads).py()?;
+        Ok(Self {
+            n: b.num_envs(),
+            obs_dim: b.obs_dim(),
+            act_dim: b.act_dim(),
+            inner: Mutex::new(b),
+            layout,
+        })
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.n
+    }
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    #[getter]
+    fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+    /// Observation terms in order: (name, size, privileged).
+    #[getter]
+    fn observation_layout(&self) -> Vec<(String, usize, bool)> {
+        self.layout
+            .iter()
+            .map(|(n, s, p)| (n.to_string(), *s, *p))
+            .collect()
+    }
+
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(
+        &self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+        let obs = py.detach(|| self.inner.lock().expect("env lock").reset(seed));
+        Ok(out(py, &[self.n, self.obs_dim], &[], obs))
+    }
+
+    /// actions: float32 (num_envs, act_dim), finite, in [-1, 1] (checked by Python).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArrayDyn<f32>>,
+        Bound<'py, PyArrayDyn<f32>>,
+        Bound<'py, PyArrayDyn<bool>>,
+        Bound<'py, PyArrayDyn<bool>>,
+        Bound<'py, PyArrayDyn<f32>>,
+        Bound<'py, PyDict>,
+        Bound<'py, PyDict>,
+    )> {
+        if actions.shape() != [self.n, self.act_dim] {
+            return Err(argument(
+                "actions",
+                format!(
+                    "expected shape ({}, {}), got {:?}",
+                    self.n,
+                    self.act_dim,
+                    actions.shape()
+                ),
+            ));
+        }
+        let a = actions
+            .as_slice()
+            .map_err(|_| argument("actions", "must be C-contiguous"))?
+            .to_vec();
+        let s = py.detach(|| self.inner.lock().expect("env lock").step(&a));
+        let (n, d) = (self.n, self.obs_dim);
+        Ok((
+            out(py, &[n, d], &[], s.obs),
+            out(py, &[n], &[], s.reward),
+            out(py, &[n], &[], s.terminated),
+            out(py, &[n], &[], s.truncated),
+            out(py, &[n, d], &[], s.final_obs),
+            info_dict(py, &s.info)?,
+            info_dict(py, &s.final_info)?,
+        ))
+    }
+
+    /// Task state of env i for scripted policies: goal position (m), goal yaw (rad),
+    /// cube half edge (m), palm position (m).
+    fn task_state(&self, i: usize) -> PyResult<(Vec<f64>, f64, f64, Vec<f64>)> {
+        if i >= self.n {
+            return Err(argument(
+                "i",
+                format!("allowed 0..={}, got {i}", self.n - 1),
+            ));
+        }
+        let b = self.inner.lock().expect("env lock");
+        let e = b.env(i);
+        let (g, y) = e.goal();
+        let palm = e.world().palm_pose().translation.vector;
+        Ok((
+            g.as_slice().to_vec(),
+            y,
+            e.cube_half(),
+            palm.as_slice().to_vec(),
+        ))
+    }
+
+    /// Make env i's next step fail (tests of physics-error handling).
+    fn inject_fault(&self, i: usize) -> PyResult<()> {
+        if i >= self.n {
+            return Err(argument(
+                "i",
+                format!("allowed 0..={}, got {i}", self.n - 1),
+            ));
+        }
+        self.inner
+            .lock()
+            .expect("env lock")
+            .env_mut(i)
+            .inject_fault();
+        Ok(())
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyCubeBatch>()?;
+    Ok(())
+}

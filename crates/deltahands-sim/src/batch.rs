@@ -1,0 +1,167 @@
+//! Many task worlds stepped in parallel with rayon, with same-step autoreset.
+//!
+//! Env i is seeded `seed + i`; each env owns its random generator and its world, so the
+//! results do not depend on how many threads step them. The thread pool is created on
+//! first use, and again if the process has forked since (a pool's threads do not survive
+//! `fork`).
+
+use std::sync::Arc;
+
+use deltahands_core::{Error, Result};
+use rayon::prelude::*;
+
+use crate::tasks::cube::{CubeConfig, CubeEnv, StepInfo};
+
+/// Results of one batched step; flat, row-major per env.
+#[derive(Debug, Clone, Default)]
+pub struct BatchStep {
+    pub obs: Vec<f32>,
+    pub reward: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    pub info: Vec<StepInfo>,
+    /// Terminal observation of each env whose episode ended this step (zeros elsewhere).
+    pub final_obs: Vec<f32>,
+    /// Info of the terminal step of each env whose episode ended (default elsewhere).
+    pub final_info: Vec<StepInfo>,
+}
+
+pub struct BatchEnv {
+    envs: Vec<CubeEnv>,
+    threads: usize,
+    pool: Option<(u32, rayon::ThreadPool)>,
+    obs_dim: usize,
+    act_dim: usize,
+}
+
+impl BatchEnv {
+    pub fn new(cfg: CubeConfig, num_envs: usize, threads: usize) -> Result<BatchEnv> {
+        if num_envs == 0 {
+            return Err(Error::argument("num_envs", "must be >= 1, got 0"));
+        }
+        if threads == 0 {
+            return Err(Error::argument("num_threads", "must be >= 1, got 0"));
+        }
+        let cfg = Arc::new(cfg);
+        let envs = (0..num_envs)
+            .map(|_| CubeEnv::new(cfg.clone()))
+            .collect::<Result<Vec<_>>>()?;
+        let obs_dim = envs[0].obs_dim();
+        let act_dim = envs[0].action_dim();
+        Ok(BatchEnv {
+            envs,
+            threads,
+            pool: None,
+            obs_dim,
+            act_dim,
+        })
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+    pub fn env(&self, i: usize) -> &CubeEnv {
+        &self.envs[i]
+    }
+    pub fn env_mut(&mut self, i: usize) -> &mut CubeEnv {
+        &mut self.envs[i]
+    }
+
+    fn run<F>(&mut self, f: F)
+    where
+        F: Fn(usize, &mut CubeEnv) + Sync + Send,
+    {
+        if self.threads == 1 || self.envs.len() == 1 {
+            for (i, e) in self.envs.iter_mut().enumerate() {
+                f(i, e);
+            }
+            return;
+        }
+        let pid = std::process::id();
+        if self.pool.as_ref().is_none_or(|(p, _)| *p != pid) {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(self.threads)
+                .build()
+                .expect("a rayon pool");
+            self.pool = Some((pid, pool));
+        }
+        let (_, pool) = self.pool.as_ref().expect("pool");
+        let envs = &mut self.envs;
+        pool.install(|| {
+            envs.par_iter_mut().enumerate().for_each(|(i, e)| f(i, e));
+        });
+    }
+
+    /// Reset every env; with a seed, env i is reseeded `seed + i` first.
+    pub fn reset(&mut self, seed: Option<u64>) -> Vec<f32> {
+        let d = self.obs_dim;
+        let mut obs = vec![0.0f32; self.envs.len() * d];
+        let chunks: Vec<&mut [f32]> = obs.chunks_mut(d).collect();
+        let chunks = std::sync::Mutex::new(chunks.into_iter().map(Some).collect::<Vec<_>>());
+        self.run(|i, e| {
+            if let Some(s) = seed {
+                e.seed(s.wrapping_add(i as u64));
+            }
+            let mut buf = vec![0.0f32; d];
+            e.reset(&mut buf);
+            let mut c = chunks.lock().expect("lock");
+            c[i].take()
+                .expect("one chunk per env")
+                .copy_from_slice(&buf);
+        });
+        obs
+    }
+
+    /// Step every env with its row of `actions` (validated by the caller), resetting the
+    /// envs whose episode ended in the same step.
+    pub fn step(&mut self, actions: &[f32]) -> BatchStep {
+        let n = self.envs.len();
+        let (d, a) = (self.obs_dim, self.act_dim);
+        let results: Vec<
+            std::sync::Mutex<Option<(Vec<f32>, Vec<f32>, crate::tasks::cube::StepOut)>>,
+        > = (0..n).map(|_| std::sync::Mutex::new(None)).collect();
+        self.run(|i, e| {
+            let mut obs = vec![0.0f32; d];
+            let out = e.step(&actions[i * a..(i + 1) * a], &mut obs);
+            let mut fin = Vec::new();
+            if out.terminated || out.truncated {
+                fin = obs.clone();
+                e.reset(&mut obs);
+            }
+            *results[i].lock().expect("lock") = Some((obs, fin, out));
+        });
+        let mut b = BatchStep {
+            obs: Vec::with_capacity(n * d),
+            reward: Vec::with_capacity(n),
+            terminated: Vec::with_capacity(n),
+            truncated: Vec::with_capacity(n),
+            info: Vec::with_capacity(n),
+            final_obs: vec![0.0; n * d],
+            final_info: vec![StepInfo::default(); n],
+        };
+        for (i, r) in results.into_iter().enumerate() {
+            let (obs, fin, out) = r.into_inner().expect("lock").expect("stepped");
+            b.obs.extend_from_slice(&obs);
+            b.reward.push(out.reward as f32);
+            b.terminated.push(out.terminated);
+            b.truncated.push(out.truncated);
+            if out.terminated || out.truncated {
+                b.final_obs[i * d..(i + 1) * d].copy_from_slice(&fin);
+                b.final_info[i] = out.info;
+                b.info.push(StepInfo::default());
+            } else {
+                b.info.push(out.info);
+            }
+        }
+        b
+    }
+}

@@ -1,0 +1,173 @@
+//! Action spaces: how a normalised action in [-1, 1] becomes actuator targets (and palm
+//! motion). Every action space of every hand goes through the same hand IK and
+//! projection, so hands are compared on equal terms.
+
+use deltahands_core::{Error, Hand, Result, Synergy, Workspace};
+use nalgebra::Vector3;
+
+/// What the hand part of an action commands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Control {
+    /// The m actuators: -1 is retracted, +1 full stroke.
+    Actuators,
+    /// 3N fingertip (platform) targets, each axis mapped onto its finger's workspace box
+    /// in the hand frame; through hand IK and the projection `P`, clamped to the stroke.
+    Fingertips,
+    /// A software synergy's latent vector.
+    Synergy(String),
+}
+
+impl Control {
+    /// `actuators`, `fingertips` or `synergy:<name>`.
+    pub fn parse(s: &str) -> Result<Control> {
+        match s {
+            "actuators" => Ok(Control::Actuators),
+            "fingertips" => Ok(Control::Fingertips),
+            _ => match s.strip_prefix("synergy:") {
+                Some(name) => Ok(Control::Synergy(name.to_string())),
+                None => Err(Error::argument(
+                    "control",
+                    format!(
+                        "unknown control `{s}`; allowed: actuators, fingertips, synergy:<name> with <name> in {}",
+                        deltahands_core::SYNERGIES.join(", ")
+                    ),
+                )),
+            },
+        }
+    }
+}
+
+/// `absolute`: the action is the target; `delta`: the action moves the target by at most
+/// `delta_scale` (in the same normalised units) per step, and the accumulated target is
+/// kept in [-1, 1].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionMode {
+    Absolute,
+    Delta,
+}
+
+impl ActionMode {
+    pub fn parse(s: &str) -> Result<ActionMode> {
+        match s {
+            "absolute" => Ok(ActionMode::Absolute),
+            "delta" => Ok(ActionMode::Delta),
+            _ => Err(Error::argument(
+                "action_mode",
+                format!("unknown action mode `{s}`; allowed: absolute, delta"),
+            )),
+        }
+    }
+}
+
+/// Largest change of a normalised target per step in delta mode.
+pub const DELTA_SCALE: f64 = 0.1;
+/// Wrist speed limits: translation m/s, yaw rad/s (about a Franka carrying the hand).
+pub const WRIST_SPEED: f64 = 0.1;
+pub const WRIST_YAW_RATE: f64 = 1.0;
+
+/// The compiled map from the hand part of an action to actuator targets.
+#[derive(Debug, Clone)]
+pub struct ActionMap {
+    pub control: Control,
+    pub mode: ActionMode,
+    /// Adds 4 wrist dimensions (x, y, z velocity and yaw rate, each in [-1, 1]).
+    pub wrist: bool,
+    synergy: Option<Synergy>,
+    boxes: Vec<(Vector3<f64>, Vector3<f64>)>,
+    hand_dim: usize,
+}
+
+impl ActionMap {
+    pub fn new(hand: &Hand, control: Control, mode: ActionMode, wrist: bool) -> Result<ActionMap> {
+        let mut synergy = None;
+        let mut boxes = Vec::new();
+        let hand_dim = match &control {
+            Control::Actuators => hand.num_actuators(),
+            Control::Fingertips => {
+                let ws = Workspace::sample(hand, 11);
+                boxes = ws.finger_extents.iter().map(|e| (e.min, e.max)).collect();
+                3 * hand.num_fingers()
+            }
+            Control::Synergy(name) => {
+                let s = Synergy::by_name(name, hand)?;
+                let k = s.latent_dim();
+                synergy = Some(s);
+                k
+            }
+        };
+        Ok(ActionMap {
+            control,
+            mode,
+            wrist,
+            synergy,
+            boxes,
+            hand_dim,
+        })
+    }
+
+    pub fn hand_dim(&self) -> usize {
+        self.hand_dim
+    }
+
+    pub fn dim(&self) -> usize {
+        self.hand_dim + if self.wrist { 4 } else { 0 }
+    }
+
+    /// The normalised hand target that holds actuators `a` (m) still: the starting point
+    /// of delta mode after a reset.
+    pub fn target_from_actuators(&self, hand: &Hand, a: &[f64]) -> Vec<f64> {
+        match &self.control {
+            Control::Actuators => a
+                .iter()
+                .zip(hand.actuator_stroke())
+                .map(|(v, s)| 2.0 * v / s - 1.0)
+                .collect(),
+            Control::Fingertips => {
+                let tips = hand.fk(a).expect("actuators in stroke");
+                tips.iter()
+                    .zip(&self.boxes)
+                    .flat_map(|(t, (lo, hi))| {
+                        (0..3)
+                            .map(|i| {
+                                (2.0 * (t[i] - lo[i]) / (hi[i] - lo[i]) - 1.0).clamp(-1.0, 1.0)
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                    .collect()
+            }
+            // A synergy has no exact inverse; delta mode starts from its mid-range.
+            Control::Synergy(_) => vec![0.0; self.hand_dim],
+        }
+    }
+
+    /// Actuator targets (m) for a normalised hand target `z` (each in [-1, 1]).
+    pub fn actuators(&self, hand: &Hand, z: &[f64], out: &mut [f64]) {
+        match &self.control {
+            Control::Actuators => {
+                for ((o, v), s) in out.iter_mut().zip(z).zip(hand.actuator_stroke()) {
+                    *o = 0.5 * (v + 1.0) * s;
+                }
+            }
+            Control::Fingertips => {
+                let tips: Vec<Vector3<f64>> = self
+                    .boxes
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (lo, hi))| {
+                        Vector3::from_fn(|i, _| {
+                            lo[i] + 0.5 * (z[3 * k + i] + 1.0) * (hi[i] - lo[i])
+                        })
+                    })
+                    .collect();
+                let (legs, _) = hand.finger_ik(&tips);
+                hand.project_legs(&legs, out);
+            }
+            Control::Synergy(_) => {
+                let s = self.synergy.as_ref().expect("built with the synergy");
+                let tips = s.targets_unchecked(z);
+                let (legs, _) = hand.finger_ik(&tips);
+                hand.project_legs(&legs, out);
+            }
+        }
+    }
+}

@@ -1,0 +1,3 @@
+//! Tasks: one module per task, each with its own default config.
+
+pub mod cube;

@@ -1,0 +1,75 @@
+"""Argument handling shared by every DeltaHands env: one place for the checks, so every
+task raises the same clear errors."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import ArgumentError
+from ..hands import resolve_hand
+
+CONTROLS = ("actuators", "fingertips", "synergy:<name>")
+ACTION_MODES = ("absolute", "delta")
+
+
+def default_threads(num_envs: int) -> int:
+    return 1 if num_envs == 1 else max(1, os.cpu_count() or 1)
+
+
+def check_num_envs(num_envs) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ArgumentError(f"argument `num_envs`: expected an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+def check_num_threads(num_threads, num_envs: int) -> int:
+    if num_threads is None:
+        return default_threads(num_envs)
+    if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or num_threads < 1:
+        raise ArgumentError(f"argument `num_threads`: expected an integer >= 1 or None (all cores), got {num_threads!r}")
+    return int(num_threads)
+
+
+def check_render_mode(render_mode, allowed=(None, "rgb_array")):
+    if render_mode not in allowed:
+        raise ArgumentError(f"argument `render_mode`: allowed {allowed}, got {render_mode!r}")
+    return render_mode
+
+
+def reject_unknown(kwargs: dict, allowed):
+    if kwargs:
+        names = ", ".join(sorted(kwargs))
+        raise ArgumentError(f"unknown keyword argument(s) {names}; allowed: {', '.join(sorted(allowed))}")
+
+
+def as_actions(actions, shape) -> np.ndarray:
+    """Validate and convert a batch of actions to contiguous float32 in [-1, 1].
+
+    Any real dtype is accepted and converted; wrong shapes, non-numeric dtypes and NaN or
+    inf raise `ArgumentError`. Finite values outside [-1, 1] are clipped to the box (the
+    action space's bounds; documented in each env's docstring)."""
+    try:
+        arr = np.asarray(actions)
+    except Exception as exc:
+        raise ArgumentError(f"argument `actions`: not an array of numbers ({exc})") from None
+    if arr.dtype == np.bool_ or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise ArgumentError(f"argument `actions`: expected real numbers, got dtype {arr.dtype}")
+    if arr.shape != tuple(shape):
+        raise ArgumentError(f"argument `actions`: expected shape {tuple(shape)}, got {arr.shape}")
+    arr = arr.astype(np.float32)
+    if not np.isfinite(arr).all():
+        raise ArgumentError("argument `actions`: values must be finite (no NaN or inf)")
+    return np.ascontiguousarray(np.clip(arr, -1.0, 1.0))
+
+
+__all__ = [
+    "resolve_hand",
+    "check_num_envs",
+    "check_num_threads",
+    "check_render_mode",
+    "reject_unknown",
+    "as_actions",
+    "default_threads",
+]

@@ -1,0 +1,163 @@
+"""Conformance tests, written once and parametrised over every registered env id."""
+
+import itertools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+import deltahands as dh
+from deltahands.envs import ENV_IDS
+
+HANDS = ["paper-12", "paper-9", "paper-5"]
+CONTROLS = ["actuators", "fingertips", "synergy:circle_xy", "synergy:square"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("hand, control", list(itertools.product(HANDS, CONTROLS)))
+def test_gymnasium_check_env(env_id, hand, control):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, hand=hand, control=control)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("mode, wrist", [("delta", False), ("absolute", True)])
+def test_check_env_other_modes(env_id, mode, wrist):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, action_mode=mode, wrist=wrist, privileged=False)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def _rollout_vec(env, steps, rng):
+    out = []
+    obs, _ = env.reset(seed=11)
+    out.append(("obs", obs.copy()))
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        obs, r, term, trunc, info = env.step(a)
+        out.append(("step", obs.copy(), r.copy(), term.copy(), trunc.copy()))
+        if "final_obs" in info:
+            fo = np.stack([info["final_obs"][i] for i in np.flatnonzero(info["_final_obs"])])
+            out.append(("final", np.flatnonzero(info["_final_obs"]), fo))
+    return out
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("hand", HANDS)
+def test_vector_env_equals_sync_vector_env_of_single_envs(env_id, hand):
+    n = 3
+    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", hand=hand, num_threads=2)
+    assert native.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    sync = SyncVectorEnv([lambda: gym.make(env_id, hand=hand) for _ in range(n)], autoreset_mode=AutoresetMode.SAME_STEP)
+    a = _rollout_vec(native, 60, np.random.default_rng(0))
+    b = _rollout_vec(sync, 60, np.random.default_rng(0))
+    assert len(a) == len(b)
+    finals = 0
+    for x, y in zip(a, b):
+        assert x[0] == y[0]
+        for u, v in zip(x[1:], y[1:]):
+            np.testing.assert_array_equal(u, v)
+        finals += x[0] == "final"
+    assert finals > 0, "the rollout should end some episodes"
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_rollout_any_thread_count(env_id):
+    def run(threads, seed):
+        env = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point", num_threads=threads)
+        rng = np.random.default_rng(5)
+        obs, _ = env.reset(seed=seed)
+        trace = [obs]
+        for _ in range(40):
+            obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+            trace += [obs, r, term, trunc]
+        return trace
+
+    a, b = run(1, 3), run(2, 3)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    c = run(1, 4)
+    assert any(not np.array_equal(x, y) for x, y in zip(a, c))
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_returned_observation_is_not_overwritten(env_id):
+    env = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    obs0, _ = env.reset(seed=0)
+    keep = obs0.copy()
+    obs1, *_ = env.step(env.action_space.sample())
+    keep1 = obs1.copy()
+    env.step(env.action_space.sample())
+    np.testing.assert_array_equal(obs0, keep)
+    np.testing.assert_array_equal(obs1, keep1)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_bad_input_raises_named_errors_and_env_stays_usable(env_id):
+    env = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    shape = env.action_space.shape
+    for bad, word in [
+        (np.zeros((3, shape[1])), "actions"),
+        (np.full(shape, np.nan), "finite"),
+        (np.full(shape, np.inf), "finite"),
+        (np.full(shape, "a"), "actions"),
+        ([[None] * shape[1]] * 2, "actions"),
+    ]:
+        with pytest.raises(dh.ArgumentError, match=word):
+            env.step(bad)
+    # Any real float dtype is accepted.
+    for dt in (np.float16, np.float32, np.float64):
+        env.step(np.zeros(shape, dtype=dt))
+    with pytest.raises(dh.ArgumentError, match="num_envs"):
+        gym.make_vec(env_id, num_envs=0, vectorization_mode="vector_entry_point")
+    with pytest.raises(dh.ArgumentError, match="colour"):
+        gym.make(env_id, colour="red")
+    with pytest.raises(dh.UnknownNameError, match="paper-9"):
+        gym.make(env_id, hand="paper-7")
+    with pytest.raises(dh.ArgumentError, match="control"):
+        gym.make(env_id, control="joints")
+    with pytest.raises(dh.ArgumentError, match="action_mode"):
+        gym.make(env_id, action_mode="relative")
+    with pytest.raises(dh.ArgumentError, match="num_threads"):
+        gym.make(env_id, num_threads=0)
+    obs, *_ = env.step(np.zeros(shape))
+    assert np.isfinite(obs).all()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_physics_error_truncates_one_episode(env_id):
+    env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    env.unwrapped.inject_fault(1)
+    obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape))
+    assert trunc.tolist() == [False, True, False] and not term.any()
+    assert r[1] == 0.0
+    assert info["final_info"]["physics_error"].tolist() == [False, True, False]
+    assert np.isfinite(obs).all() and np.isfinite(info["final_obs"][1]).all()
+    obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape))
+    assert not trunc.any()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_single_env_pickles_its_arguments(env_id):
+    import pickle
+
+    spec = gym.spec(env_id)
+    env = gym.make(env_id, hand=dh.HandSpec.preset("paper-5"))
+    assert env.unwrapped.hand.num_actuators == 5
+    pickle.dumps(dh.HandSpec.preset("paper-5"))
+    assert spec.vector_entry_point
+
+
+def test_async_vectorization_works():
+    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=2, vectorization_mode="async")
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(env.action_space.sample())
+    assert obs.shape[0] == 2
+    env.close()
