@@ -10,7 +10,7 @@ use std::sync::Arc;
 use deltahands_core::{Error, Result};
 use rayon::prelude::*;
 
-use crate::tasks::cube::{CubeConfig, CubeEnv, StepInfo};
+use crate::tasks::cube::{CubeConfig, CubeEnv, StepInfo, StepOut};
 
 /// Results of one batched step; flat, row-major per env.
 #[derive(Debug, Clone, Default)]
@@ -26,8 +26,16 @@ pub struct BatchStep {
     pub final_info: Vec<StepInfo>,
 }
 
+/// One env with the buffers its step writes into, so that parallel steps share nothing.
+struct Slot {
+    env: CubeEnv,
+    obs: Vec<f32>,
+    fin: Vec<f32>,
+    out: StepOut,
+}
+
 pub struct BatchEnv {
-    envs: Vec<CubeEnv>,
+    slots: Vec<Slot>,
     threads: usize,
     pool: Option<(u32, rayon::ThreadPool)>,
     obs_dim: usize,
@@ -48,8 +56,17 @@ impl BatchEnv {
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
         let act_dim = envs[0].action_dim();
+        let slots = envs
+            .into_iter()
+            .map(|env| Slot {
+                env,
+                obs: vec![0.0; obs_dim],
+                fin: vec![0.0; obs_dim],
+                out: StepOut::default(),
+            })
+            .collect();
         Ok(BatchEnv {
-            envs,
+            slots,
             threads,
             pool: None,
             obs_dim,
@@ -58,7 +75,7 @@ impl BatchEnv {
     }
 
     pub fn num_envs(&self) -> usize {
-        self.envs.len()
+        self.slots.len()
     }
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
@@ -70,19 +87,19 @@ impl BatchEnv {
         self.threads
     }
     pub fn env(&self, i: usize) -> &CubeEnv {
-        &self.envs[i]
+        &self.slots[i].env
     }
     pub fn env_mut(&mut self, i: usize) -> &mut CubeEnv {
-        &mut self.envs[i]
+        &mut self.slots[i].env
     }
 
     fn run<F>(&mut self, f: F)
     where
-        F: Fn(usize, &mut CubeEnv) + Sync + Send,
+        F: Fn(usize, &mut Slot) + Sync + Send,
     {
-        if self.threads == 1 || self.envs.len() == 1 {
-            for (i, e) in self.envs.iter_mut().enumerate() {
-                f(i, e);
+        if self.threads == 1 || self.slots.len() == 1 {
+            for (i, s) in self.slots.iter_mut().enumerate() {
+                f(i, s);
             }
             return;
         }
@@ -95,49 +112,38 @@ impl BatchEnv {
             self.pool = Some((pid, pool));
         }
         let (_, pool) = self.pool.as_ref().expect("pool");
-        let envs = &mut self.envs;
+        let slots = &mut self.slots;
         pool.install(|| {
-            envs.par_iter_mut().enumerate().for_each(|(i, e)| f(i, e));
+            slots.par_iter_mut().enumerate().for_each(|(i, s)| f(i, s));
         });
     }
 
     /// Reset every env; with a seed, env i is reseeded `seed + i` first.
     pub fn reset(&mut self, seed: Option<u64>) -> Vec<f32> {
-        let d = self.obs_dim;
-        let mut obs = vec![0.0f32; self.envs.len() * d];
-        let chunks: Vec<&mut [f32]> = obs.chunks_mut(d).collect();
-        let chunks = std::sync::Mutex::new(chunks.into_iter().map(Some).collect::<Vec<_>>());
-        self.run(|i, e| {
-            if let Some(s) = seed {
-                e.seed(s.wrapping_add(i as u64));
+        self.run(|i, s| {
+            if let Some(seed) = seed {
+                s.env.seed(seed.wrapping_add(i as u64));
             }
-            let mut buf = vec![0.0f32; d];
-            e.reset(&mut buf);
-            let mut c = chunks.lock().expect("lock");
-            c[i].take()
-                .expect("one chunk per env")
-                .copy_from_slice(&buf);
+            s.env.reset(&mut s.obs);
         });
+        let mut obs = Vec::with_capacity(self.slots.len() * self.obs_dim);
+        for s in &self.slots {
+            obs.extend_from_slice(&s.obs);
+        }
         obs
     }
 
     /// Step every env with its row of `actions` (validated by the caller), resetting the
     /// envs whose episode ended in the same step.
     pub fn step(&mut self, actions: &[f32]) -> BatchStep {
-        let n = self.envs.len();
+        let n = self.slots.len();
         let (d, a) = (self.obs_dim, self.act_dim);
-        let results: Vec<
-            std::sync::Mutex<Option<(Vec<f32>, Vec<f32>, crate::tasks::cube::StepOut)>>,
-        > = (0..n).map(|_| std::sync::Mutex::new(None)).collect();
-        self.run(|i, e| {
-            let mut obs = vec![0.0f32; d];
-            let out = e.step(&actions[i * a..(i + 1) * a], &mut obs);
-            let mut fin = Vec::new();
-            if out.terminated || out.truncated {
-                fin = obs.clone();
-                e.reset(&mut obs);
+        self.run(|i, s| {
+            s.out = s.env.step(&actions[i * a..(i + 1) * a], &mut s.obs);
+            if s.out.terminated || s.out.truncated {
+                s.fin.copy_from_slice(&s.obs);
+                s.env.reset(&mut s.obs);
             }
-            *results[i].lock().expect("lock") = Some((obs, fin, out));
         });
         let mut b = BatchStep {
             obs: Vec::with_capacity(n * d),
@@ -148,14 +154,14 @@ impl BatchEnv {
             final_obs: vec![0.0; n * d],
             final_info: vec![StepInfo::default(); n],
         };
-        for (i, r) in results.into_iter().enumerate() {
-            let (obs, fin, out) = r.into_inner().expect("lock").expect("stepped");
-            b.obs.extend_from_slice(&obs);
+        for (i, s) in self.slots.iter().enumerate() {
+            let out = s.out;
+            b.obs.extend_from_slice(&s.obs);
             b.reward.push(out.reward as f32);
             b.terminated.push(out.terminated);
             b.truncated.push(out.truncated);
             if out.terminated || out.truncated {
-                b.final_obs[i * d..(i + 1) * d].copy_from_slice(&fin);
+                b.final_obs[i * d..(i + 1) * d].copy_from_slice(&s.fin);
                 b.final_info[i] = out.info;
                 b.info.push(StepInfo::default());
             } else {

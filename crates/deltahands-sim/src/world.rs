@@ -145,6 +145,8 @@ pub struct World {
     /// Moment of inertia of a fingertip about its platform centre (its centre of mass),
     /// kg m^2.
     tip_inertia: f64,
+    /// Finger frames in the hand frame, as isometries.
+    finger_isos: Vec<Isometry3<f64>>,
 }
 
 const GROUP_HAND: Group = Group::GROUP_1;
@@ -409,7 +411,17 @@ impl World {
             force_acc: vec![Vector3::zeros(); n],
             tip_inertia: params.tip_mass
                 * (Vector3::from(tip.offset).norm_squared() + 0.4 * tip.radius * tip.radius),
+            finger_isos: Vec::new(),
         };
+        world.finger_isos = (0..n)
+            .map(|k| {
+                let f = world.hand.frames()[k];
+                Isometry3::from_parts(
+                    Translation3::from(f.origin),
+                    UnitQuaternion::from_matrix(&f.rotation),
+                )
+            })
+            .collect();
         world.update_fingers();
         Ok(world)
     }
@@ -477,12 +489,9 @@ impl World {
         b.set_angvel(Vector::ZERO, true);
     }
 
+    #[inline]
     fn finger_iso(&self, k: usize) -> Isometry3<f64> {
-        let f = self.hand.frames()[k];
-        Isometry3::from_parts(
-            Translation3::from(f.origin),
-            UnitQuaternion::from_matrix(&f.rotation),
-        )
+        self.finger_isos[k]
     }
 
     fn fk_local(&self, k: usize, a: &[f64]) -> Vector3<f64> {

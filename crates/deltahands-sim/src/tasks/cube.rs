@@ -143,7 +143,7 @@ impl CubeConfig {
                 "must be >= 1",
             ));
         }
-        if !(self.control_dt >= self.physics.schedule.dt) {
+        if self.control_dt.is_nan() || self.control_dt < self.physics.schedule.dt {
             p.push(deltahands_core::Problem::new(
                 "control_dt",
                 "must be at least the physics step",
@@ -374,7 +374,8 @@ impl CubeEnv {
                 self.world.place_actuators(&open);
             }
         }
-        self.world.steps(cfg.physics_steps());
+        // Two physics steps let the loaded grasp settle before the episode starts.
+        self.world.steps(2);
         let start = self.world.object_pose(0);
         self.start_pos = start.translation.vector;
         let start_yaw = yaw_of(&start.rotation);
