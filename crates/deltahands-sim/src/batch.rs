@@ -171,3 +171,35 @@ impl BatchEnv {
         b
     }
 }
+
+/// Physics-only ceiling of the cube schedule: `num_worlds` pinched-cube worlds (the
+/// paper-9 hand holding a cube, as in the `cube` criterion bench) stepped `control_steps`
+/// times `steps_per_control` physics steps on `threads` threads, with no task logic.
+/// Returns equivalent env steps per second.
+pub fn physics_ceiling(
+    hand: deltahands_core::Hand,
+    num_worlds: usize,
+    threads: usize,
+    steps_per_control: usize,
+    control_steps: usize,
+) -> Result<f64> {
+    use crate::scenes::{cube_world, pinch_and_lift, CubeSpec};
+    let mut worlds = (0..num_worlds)
+        .map(|_| {
+            let mut w = cube_world(hand.clone(), CubeSpec::default(), Default::default())?;
+            pinch_and_lift(&mut w, CubeSpec::default(), 0.01);
+            Ok(w)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .expect("a rayon pool");
+    let t = std::time::Instant::now();
+    pool.install(|| {
+        for _ in 0..control_steps {
+            worlds.par_iter_mut().for_each(|w| w.steps(steps_per_control));
+        }
+    });
+    Ok((num_worlds * control_steps) as f64 / t.elapsed().as_secs_f64())
+}

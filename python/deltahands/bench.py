@@ -1,0 +1,113 @@
+"""Env throughput: ``python -m deltahands.bench [--quick]``.
+
+For 1, 16, 64 and 256 envs on 1 thread and on all threads, the cube task's env steps/s
+(random actions, so episodes end and reset as early in training), beside the
+physics-only ceiling of the same schedule (pinched-cube worlds stepped with no task logic);
+then PPO's steps/s with this env against the same PPO on a zero-cost env of equal spaces.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from . import _native
+from .hands import resolve_hand
+
+
+def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9") -> float:
+    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = [rng.uniform(-1, 1, env.action_space.shape).astype(np.float32) for _ in range(16)]
+    env.step(acts[0])
+    n, t0, k = 0, time.perf_counter(), 0
+    while time.perf_counter() - t0 < seconds:
+        env.step(acts[k % 16])
+        n += num_envs
+        k += 1
+    return n / (time.perf_counter() - t0)
+
+
+def ceiling(num_envs: int, threads: int, hand: str = "paper-9") -> float:
+    steps = max(20, int(4000 / num_envs))
+    return _native.physics_ceiling(resolve_hand(hand), num_envs, threads, steps)
+
+
+def ppo_rates(num_envs: int = 64, timesteps: int = 40_000):
+    """(env steps/s of PPO on the cube env, on a zero-cost env of equal spaces)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+    from .sb3 import make_vec_env
+
+    torch.set_num_threads(1)
+    real = make_vec_env("DeltaHands/CubeReposition-v0", num_envs=num_envs, seed=0)
+
+    class Free(VecEnv):
+        def __init__(self, like):
+            super().__init__(like.num_envs, like.observation_space, like.action_space)
+            self._obs = np.zeros((like.num_envs,) + like.observation_space.shape, np.float32)
+
+        def reset(self):
+            return self._obs.copy()
+
+        def step_async(self, actions):
+            pass
+
+        def step_wait(self):
+            return self._obs.copy(), np.zeros(self.num_envs, np.float32), np.zeros(self.num_envs, bool), [{} for _ in range(self.num_envs)]
+
+        def close(self):
+            pass
+
+        def get_attr(self, name, indices=None):
+            return [None] * self.num_envs
+
+        def set_attr(self, name, value, indices=None):
+            pass
+
+        def env_method(self, name, *a, indices=None, **k):
+            return [None] * self.num_envs
+
+        def env_is_wrapped(self, cls, indices=None):
+            return [False] * self.num_envs
+
+    out = []
+    for venv in (real, Free(real)):
+        model = PPO("MlpPolicy", venv, n_steps=256, batch_size=4096, n_epochs=5, device="cpu", seed=0)
+        t = time.perf_counter()
+        model.learn(timesteps)
+        out.append(model.num_timesteps / (time.perf_counter() - t))
+    return tuple(out)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m deltahands.bench")
+    p.add_argument("--quick", action="store_true", help="shorter runs (CI)")
+    p.add_argument("--no-ppo", action="store_true", help="skip the PPO comparison")
+    args = p.parse_args(argv)
+    cores = os.cpu_count() or 1
+    secs = 0.5 if args.quick else 3.0
+    print(f"machine: {platform.processor() or platform.machine()}, {cores} cores; cube task, paper-9 hand, 20 Hz (5 x 10 ms physics steps)")
+    print(f"{'envs':>5} {'threads':>7} {'env steps/s':>12} {'physics ceiling':>16} {'share':>6}")
+    for n in (1, 16, 64, 256):
+        for th in sorted({1, cores}):
+            r = env_rate(n, th, secs)
+            c = ceiling(n, th)
+            print(f"{n:>5} {th:>7} {r:>12.0f} {c:>16.0f} {r / c:>6.0%}")
+    if not args.no_ppo:
+        ppo, free = ppo_rates(64, 8_192 if args.quick else 65_536)
+        share = 1.0 - ppo / free if free > ppo else 0.0
+        env_share = (1 / ppo - 1 / free) / (1 / ppo)
+        print(f"PPO (64 envs, torch 1 thread): {ppo:.0f} env steps/s with the cube env, {free:.0f} with a zero-cost env; the env's share of PPO wall time: {env_share:.0%}")
+
+
+if __name__ == "__main__":
+    main()
