@@ -218,10 +218,19 @@ impl PyCubeBatch {
 /// Physics-only ceiling of the cube schedule in env steps/s (see `deltahands.bench`).
 #[pyfunction]
 #[pyo3(signature = (hand, num_worlds, num_threads, control_steps=200))]
-fn physics_ceiling(py: Python<'_>, hand: &PyHandSpec, num_worlds: usize, num_threads: usize, control_steps: usize) -> PyResult<f64> {
+fn physics_ceiling(
+    py: Python<'_>,
+    hand: &PyHandSpec,
+    num_worlds: usize,
+    num_threads: usize,
+    control_steps: usize,
+) -> PyResult<f64> {
     let h = hand.hand.clone();
     let steps = (0.05 / deltahands_sim::Schedule::DEFAULT.dt).round() as usize;
-    py.detach(|| deltahands_sim::batch::physics_ceiling(h, num_worlds, num_threads, steps, control_steps)).py()
+    py.detach(|| {
+        deltahands_sim::batch::physics_ceiling(h, num_worlds, num_threads, steps, control_steps)
+    })
+    .py()
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -198,7 +198,9 @@ pub fn physics_ceiling(
     let t = std::time::Instant::now();
     pool.install(|| {
         for _ in 0..control_steps {
-            worlds.par_iter_mut().for_each(|w| w.steps(steps_per_control));
+            worlds
+                .par_iter_mut()
+                .for_each(|w| w.steps(steps_per_control));
         }
     });
     Ok((num_worlds * control_steps) as f64 / t.elapsed().as_secs_f64())
