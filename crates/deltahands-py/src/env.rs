@@ -198,6 +198,46 @@ impl PyCubeBatch {
         ))
     }
 
+    /// What a renderer needs of env i, world frame, SI units: a dict with `palm` (position,
+    /// quaternion w x y z), `palm_half` (m), `legs` (N, 3, 2, 3) carriage and platform
+    /// points, `tips` (N, 3), `tip_radius`, `cube` (position, quaternion), `cube_half`,
+    /// `goal` (position, yaw).
+    fn render_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        if i >= self.n {
+            return Err(argument("i", format!("allowed 0..={}, got {i}", self.n - 1)));
+        }
+        let b = self.inner.lock().expect("env lock");
+        let e = b.env(i);
+        let w = e.world();
+        let hand = w.hand();
+        let n = hand.num_fingers();
+        let d = PyDict::new(py);
+        let pose = |p: nalgebra::Isometry3<f64>| {
+            let q = p.rotation.quaternion();
+            let t = p.translation.vector;
+            vec![t.x, t.y, t.z, q.w, q.i, q.j, q.k]
+        };
+        d.set_item("palm", pose(w.palm_pose()))?;
+        d.set_item("palm_half", hand.spec().layout.radius + 0.02)?;
+        let mut legs = Vec::with_capacity(n * 18);
+        for k in 0..n {
+            for leg in w.leg_points(k) {
+                for p in leg {
+                    legs.extend_from_slice(p.as_slice());
+                }
+            }
+        }
+        d.set_item("legs", out(py, &[n, 3, 2, 3], &[], legs))?;
+        let tips: Vec<f64> = (0..n).flat_map(|k| w.tip_position(k).as_slice().to_vec()).collect();
+        d.set_item("tips", out(py, &[n, 3], &[], tips))?;
+        d.set_item("tip_radius", hand.spec().tip.radius)?;
+        d.set_item("cube", pose(w.object_pose(0)))?;
+        d.set_item("cube_half", e.cube_half())?;
+        let (g, y) = e.goal();
+        d.set_item("goal", vec![g.x, g.y, g.z, y])?;
+        Ok(d)
+    }
+
     /// Make env i's next step fail (tests of physics-error handling).
     fn inject_fault(&self, i: usize) -> PyResult<()> {
         if i >= self.n {

@@ -800,6 +800,22 @@ impl World {
         self.update_fingers();
     }
 
+    /// The Delta links of finger k for drawing: carriage and platform-joint points of its
+    /// three legs in the world (m).
+    pub fn leg_points(&self, k: usize) -> [[Vector3<f64>; 2]; 3] {
+        let g = self.hand.geometry(k);
+        let a = self.actuator_positions();
+        let fa = self.hand.finger_actuation(k, &a);
+        let base = self.palm_pose() * self.finger_iso(k);
+        let platform = self.tip_body_pose(k);
+        std::array::from_fn(|i| {
+            let u = deltahands_core::delta::leg_dir(i);
+            let carriage = base * nalgebra::Point3::from(u * g.base_radius + Vector3::z() * fa[i]);
+            let joint = platform * nalgebra::Point3::from(u * g.ee_radius);
+            [carriage.coords, joint.coords]
+        })
+    }
+
     /// Palm target currently commanded.
     pub fn palm_target(&self) -> Isometry3<f64> {
         self.s.palm_target

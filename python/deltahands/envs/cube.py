@@ -76,7 +76,9 @@ DOC = """
     `hand` (preset name, TOML path or `HandSpec`; default `"paper-9"`), `control`,
     `action_mode`, `wrist` (False), `privileged` (True), `start` (`"hand"` or `"table"`),
     `max_episode_steps` (100), `num_threads` (single env: 1; vector env: all cores),
-    `render_mode` (None). Unknown arguments raise `ArgumentError`.
+    `render_mode` (None or `"rgb_array"`: a 480 x 480 image of the palm, the Delta links drawn
+    from the kinematics, the tips, the table, the cube and the goal as a green wireframe).
+    Unknown arguments raise `ArgumentError`.
 
     ## Version History
     - v0: first version.
@@ -106,7 +108,7 @@ def _native_batch(num_envs, hand, control, action_mode, wrist, privileged, start
 class CubeRepositionEnv(gym.Env):
     __doc__ = "In-hand cube repositioning, one world (the batch with one env)." + DOC
 
-    metadata = {"render_modes": [], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(
         self,
@@ -122,7 +124,8 @@ class CubeRepositionEnv(gym.Env):
         **kwargs,
     ):
         reject_unknown(kwargs, OPTIONS)
-        self.render_mode = check_render_mode(render_mode, (None,))
+        self.render_mode = check_render_mode(render_mode)
+        self._renderer = None
         threads = check_num_threads(num_threads, 1)
         self.hand, self._batch = _native_batch(1, hand, control, action_mode, wrist, privileged, start, max_episode_steps, threads)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
@@ -158,11 +161,21 @@ class CubeRepositionEnv(gym.Env):
         """Goal position (m), goal yaw (rad), cube half edge (m) and palm position (m)."""
         return self._batch.task_state(0)
 
+    def render(self):
+        """With `render_mode="rgb_array"`: a 480 x 480 RGB image of the scene."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from ..render import Renderer
+
+            self._renderer = Renderer()
+        return self._renderer.render(self._batch.render_state(0))
+
 
 class CubeRepositionVectorEnv(VectorEnv):
     __doc__ = "In-hand cube repositioning, many worlds stepped in parallel in Rust." + DOC
 
-    metadata = {"render_modes": [], "render_fps": 20, "autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(
         self,
@@ -180,7 +193,8 @@ class CubeRepositionVectorEnv(VectorEnv):
     ):
         reject_unknown(kwargs, OPTIONS + ("num_envs",))
         self.num_envs = check_num_envs(num_envs)
-        self.render_mode = check_render_mode(render_mode, (None,))
+        self.render_mode = check_render_mode(render_mode)
+        self._renderer = None
         threads = check_num_threads(num_threads, self.num_envs)
         self.hand, self._batch = _native_batch(self.num_envs, hand, control, action_mode, wrist, privileged, start, max_episode_steps, threads)
         self.num_threads = threads
@@ -226,6 +240,16 @@ class CubeRepositionVectorEnv(VectorEnv):
     def task_state(self, i: int):
         """Goal position (m), goal yaw (rad), cube half edge (m) and palm position (m) of env i."""
         return self._batch.task_state(i)
+
+    def render(self):
+        """With `render_mode="rgb_array"`: a tuple of 480 x 480 RGB images, one per env."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from ..render import Renderer
+
+            self._renderer = Renderer()
+        return tuple(self._renderer.render(self._batch.render_state(i)) for i in range(self.num_envs))
 
     def inject_fault(self, i: int):
         """Make env i's next step fail (for tests of physics-error handling)."""

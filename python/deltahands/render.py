@@ -1,0 +1,117 @@
+"""A small software renderer for DeltaHands scenes (Pillow, painter's algorithm).
+
+It draws the table, the palm, each finger's three Delta links from the kinematics, the
+platforms, the TPU tips, the cube and the goal (a green wireframe cube) with a perspective
+camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
+`render_mode="rgb_array"` (the README gives the measured frame rate) and needs no GPU, display
+or OpenGL.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+_CUBE_FACES = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+_LIGHT = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+
+
+def quat_matrix(q):
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+class Renderer:
+    """Perspective camera looking at `target` from `eye`; `render(state)` returns an
+    (height, width, 3) uint8 image."""
+
+    def __init__(self, width=480, height=480, eye=(0.17, -0.22, 0.16), target=(0.0, 0.0, 0.05), fov_deg=32.0):
+        self.w, self.h = width, height
+        eye, target = np.asarray(eye, float), np.asarray(target, float)
+        f = target - eye
+        f /= np.linalg.norm(f)
+        r = np.cross(f, [0, 0, 1.0])
+        r /= np.linalg.norm(r)
+        u = np.cross(r, f)
+        self.R = np.stack([r, -u, f])  # camera axes: x right, y down, z forward
+        self.eye = eye
+        self.focal = 0.5 * height / np.tan(np.radians(fov_deg) / 2)
+
+    def project(self, p):
+        c = (np.asarray(p) - self.eye) @ self.R.T
+        z = np.maximum(c[..., 2], 1e-4)
+        return np.stack([self.w / 2 + self.focal * c[..., 0] / z, self.h / 2 + self.focal * c[..., 1] / z], -1), z
+
+    def _box(self, items, centre, rot, half, colour, outline=None, wire=False):
+        pts = centre + (_CORNERS * half) @ rot.T
+        uv, z = self.project(pts)
+        for face in _CUBE_FACES:
+            quad = pts[list(face)]
+            n = np.cross(quad[1] - quad[0], quad[3] - quad[0])
+            n /= np.linalg.norm(n) + 1e-12
+            mid = quad.mean(0)
+            if not wire and np.dot(n, mid - self.eye) >= 0:
+                continue  # faces away from the camera
+            shade = 0.55 + 0.45 * max(0.0, float(n @ _LIGHT))
+            col = tuple(int(c * shade) for c in colour)
+            items.append((float(z[list(face)].mean()), "poly", [tuple(uv[i]) for i in face], None if wire else col, outline or (30, 30, 30)))
+
+    def render(self, s: dict) -> np.ndarray:
+        img = Image.new("RGB", (self.w, self.h), (236, 240, 245))
+        d = ImageDraw.Draw(img)
+        # Table: a square of 0.3 m with a grid.
+        t = 0.15
+        table = np.array([[-t, -t, 0], [t, -t, 0], [t, t, 0], [-t, t, 0]])
+        uv, _ = self.project(table)
+        d.polygon([tuple(p) for p in uv], fill=(196, 182, 160))
+        for x in np.linspace(-t, t, 7):
+            a, _ = self.project(np.array([[x, -t, 0], [x, t, 0]]))
+            b, _ = self.project(np.array([[-t, x, 0], [t, x, 0]]))
+            d.line([tuple(a[0]), tuple(a[1])], fill=(176, 162, 140))
+            d.line([tuple(b[0]), tuple(b[1])], fill=(176, 162, 140))
+        items = []
+        palm = np.asarray(s["palm"])
+        prot = quat_matrix(palm[3:])
+        ph = s["palm_half"]
+        self._box(items, palm[:3] + prot @ np.array([0, 0, -0.005]), prot, np.array([ph, ph, 0.005]), (90, 110, 140))
+        legs = np.asarray(s["legs"])
+        tips = np.asarray(s["tips"])
+        r = s["tip_radius"]
+        for k in range(len(tips)):
+            for carriage, joint in legs[k]:
+                (a, b), z = self.project(np.stack([carriage, joint]))
+                items.append((float(z.mean()), "line", [tuple(a), tuple(b)], (60, 60, 70), 3))
+                (c,), zc = self.project(carriage[None])
+                items.append((float(zc[0]), "dot", tuple(c), (200, 120, 40), 4))
+            tri, zt = self.project(legs[k][:, 1])
+            items.append((float(zt.mean()), "poly", [tuple(p) for p in tri], (70, 70, 80), (40, 40, 40)))
+            (c,), zc = self.project(tips[k][None])
+            rad = self.focal * r / zc[0]
+            items.append((float(zc[0]) - r, "ball", tuple(c), (225, 225, 215), rad))
+        cube = np.asarray(s["cube"])
+        self._box(items, cube[:3], quat_matrix(cube[3:]), np.full(3, s["cube_half"]), (200, 60, 50))
+        g = np.asarray(s["goal"])
+        c, sn = np.cos(g[3]), np.sin(g[3])
+        grot = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1.0]])
+        self._box(items, g[:3], grot, np.full(3, s["cube_half"]), (0, 0, 0), outline=(20, 170, 60), wire=True)
+        for _, kind, geom, col, extra in sorted(items, key=lambda i: -i[0]):
+            if kind == "poly":
+                d.polygon(geom, fill=col, outline=extra)
+            elif kind == "line":
+                d.line(geom, fill=col, width=extra)
+            elif kind == "dot":
+                x, y = geom
+                d.ellipse([x - extra, y - extra, x + extra, y + extra], fill=col)
+            else:
+                x, y = geom
+                d.ellipse([x - extra, y - extra, x + extra, y + extra], fill=(150, 150, 140))
+                e = 0.8 * extra
+                d.ellipse([x - e - 0.15 * extra, y - e - 0.15 * extra, x + e - 0.15 * extra, y + e - 0.15 * extra], fill=col)
+        return np.asarray(img)
