@@ -161,3 +161,25 @@ def test_async_vectorization_works():
     obs, *_ = env.step(env.action_space.sample())
     assert obs.shape[0] == 2
     env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_rendering(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, render_mode="rgb_array")
+    check_env(env.unwrapped)  # includes Gymnasium's render check
+    env.reset(seed=0)
+    a = env.render()
+    assert a.shape == (480, 480, 3) and a.dtype == np.uint8
+    # The cube (red) and the goal (green wireframe) are in the picture.
+    red = (a[..., 0] > 150) & (a[..., 1] < 90) & (a[..., 2] < 90)
+    green = (a[..., 1] > 140) & (a[..., 0] < 60) & (a[..., 2] < 100)
+    assert red.sum() > 500 and green.sum() > 20
+    for _ in range(10):
+        env.step(env.action_space.sample())
+    assert not np.array_equal(env.render(), a)
+    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", render_mode="rgb_array")
+    venv.reset(seed=0)
+    frames = venv.render()
+    assert len(frames) == 2 and frames[0].shape == (480, 480, 3)

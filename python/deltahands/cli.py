@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .errors import DeltaHandsError
@@ -50,6 +51,43 @@ def _characterize(args) -> int:
     return 0
 
 
+def _train(args) -> int:
+    from .train import load_config, train
+
+    overrides = {}
+    if args.hand:
+        overrides["env.hand"] = args.hand
+    if args.control:
+        overrides["env.control"] = args.control
+    if args.timesteps:
+        overrides["total_timesteps"] = args.timesteps
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    for kv in args.set or []:
+        if "=" not in kv:
+            raise SystemExit(f"deltahands train: --set expects KEY=VALUE, got {kv!r}")
+        import yaml
+
+        k, v = kv.split("=", 1)
+        overrides[k] = yaml.safe_load(v)
+    cfg = load_config(args.config, overrides)
+    run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}")
+    print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
+    s = train(cfg, run_dir, progress_bar=not args.no_progress)
+    print(f"success rate on {s['eval_episodes']} held-out episodes: {100 * s['success_rate']:.0f}%")
+    print(f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm")
+    print(f"env steps/s: {s['env_steps_per_s']:.0f}, wall time: {s['wall_time_s'] / 60:.1f} min")
+    print(f"learning curve: {os.path.join(run_dir, 'learning_curve.png')}; replay: deltahands enjoy {run_dir} --gif replay.gif")
+    return 0
+
+
+def _enjoy(args) -> int:
+    from .enjoy import enjoy
+
+    enjoy(args.run_dir, episodes=args.episodes, gif=args.gif, mp4=args.mp4, seed=args.seed)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -65,6 +103,23 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--plot-dir", help="save PNG figures here")
     c.add_argument("--grid", type=int, help="actuation grid points per axis (default 5, the paper's grid)")
     c.set_defaults(func=_characterize)
+    t = sub.add_parser("train", help="train PPO (stable-baselines3) on a DeltaHands env")
+    t.add_argument("--config", help="YAML config (default: the shipped cube_reposition.yaml)")
+    t.add_argument("--hand", help="override env.hand (preset or TOML path)")
+    t.add_argument("--control", help="override env.control (actuators, fingertips, synergy:<name>)")
+    t.add_argument("--timesteps", type=int, help="override total_timesteps")
+    t.add_argument("--seed", type=int, help="override seed")
+    t.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config key, e.g. ppo.learning_rate=1e-4")
+    t.add_argument("--run-dir", help="output directory (default runs/<task>-<hand>-<control>-s<seed>)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=_train)
+    e = sub.add_parser("enjoy", help="replay a trained policy, optionally to a GIF or MP4")
+    e.add_argument("run_dir")
+    e.add_argument("--episodes", type=int, default=3)
+    e.add_argument("--gif", help="write the frames to this GIF")
+    e.add_argument("--mp4", help="write the frames to this MP4 (needs imageio[ffmpeg])")
+    e.add_argument("--seed", type=int, default=2_000_000)
+    e.set_defaults(func=_enjoy)
     return p
 
 

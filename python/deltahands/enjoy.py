@@ -1,0 +1,38 @@
+"""``deltahands enjoy RUN_DIR``: replay a trained policy, render it, write a GIF or MP4."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+
+def enjoy(run_dir: str, episodes: int = 3, gif: str | None = None, mp4: str | None = None, seed: int = 2_000_000, fps: int = 20):
+    from .train import load_run
+
+    cfg, model, norm = load_run(run_dir)
+    env = gym.make(cfg["env_id"], render_mode="rgb_array", **cfg.get("env", {}))
+    frames, wins = [], 0
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        frames.append(env.render())
+        while True:
+            act, _ = model.predict(norm.normalize_obs(obs[None]), deterministic=True)
+            obs, _, term, trunc, info = env.step(act[0])
+            frames.append(env.render())
+            if term or trunc:
+                wins += bool(info["is_success"])
+                frames.extend([frames[-1]] * (fps // 2))
+                break
+    print(f"{wins} of {episodes} episodes succeeded")
+    if gif:
+        from PIL import Image
+
+        imgs = [Image.fromarray(f).resize((320, 320)) for f in frames]
+        imgs[0].save(gif, save_all=True, append_images=imgs[1:], duration=int(1000 / fps), loop=0)
+        print(f"gif: {gif}")
+    if mp4:
+        import imageio.v2 as imageio
+
+        imageio.mimwrite(mp4, np.stack(frames), fps=fps)
+        print(f"mp4: {mp4}")
+    return frames

@@ -1,0 +1,33 @@
+"""CI smoke-training: a short PPO run ends closer to the goal than the initial policy and the
+do-nothing policy, by at least 20% of the final goal distance, on the same held-out seeds."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from deltahands.train import evaluate, load_config, load_run, train
+
+
+def test_smoke_training_beats_initial_and_do_nothing(tmp_path):
+    cfg = load_config(None, {"total_timesteps": 100_000, "num_envs": 32, "eval.every_timesteps": 10**9, "eval.episodes_during": 32, "eval.episodes_final": 64})
+    run = tmp_path / "run"
+    s = train(cfg, str(run), progress_bar=False)
+    for f in ["model.zip", "vecnormalize.pkl", "config.yaml", "progress.csv", "eval.csv", "learning_curve.png", "summary.json"]:
+        assert (run / f).exists(), f
+    assert json.loads((run / "summary.json").read_text())["timesteps"] >= 100_000
+
+    cfg2, model, norm = load_run(str(run))
+    trained = s["final_goal_distance_m"]
+    # The initial policy: a fresh model with the same seed, deterministic.
+    from stable_baselines3 import PPO
+
+    init = PPO("MlpPolicy", norm, seed=cfg["seed"], device="cpu", **cfg["ppo"])
+    _, initial = evaluate(init, cfg, norm, 64, cfg["eval"]["seed"])
+    # Do nothing: in delta mode a zero action holds every actuator where it is.
+    _, nothing = evaluate(None, cfg, None, 64, cfg["eval"]["seed"], policy=lambda o: np.zeros((o.shape[0], 9), np.float32))
+    print(f"final goal distance: trained {trained * 1e3:.2f} mm, initial {initial * 1e3:.2f} mm, do-nothing {nothing * 1e3:.2f} mm")
+    assert trained <= 0.8 * initial and trained <= 0.8 * nothing
