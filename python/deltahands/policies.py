@@ -76,7 +76,7 @@ def evaluate_cube_scripted(hand: str, episodes: int = 100, seed: int = 1000) -> 
         pol.reset()
         while True:
             obs, _, term, trunc, info = env.step(pol(obs))
-            if term or trunc:
+            if term or trunc:  # success is whether the goal is held at the last step
                 wins += bool(info["is_success"])
                 break
     return wins / episodes

@@ -6,7 +6,7 @@ env:
   control: actuators
   action_mode: delta
 num_envs: 64
-total_timesteps: 3000000
+total_timesteps: 1500000
 seed: 0
 normalize: {obs: true, reward: true, clip_obs: 10.0}
 ppo:

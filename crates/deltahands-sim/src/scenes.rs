@@ -32,11 +32,11 @@ pub const SQUEEZE: f64 = 0.004;
 /// Gap between each tip and the cube face with the hand open, m.
 pub const OPEN_GAP: f64 = 0.004;
 
-/// A palm-down hand over a cube resting on the table, the fingers open around it. The
-/// cube is turned 45 deg so that its faces meet the fingers (which sit on the diagonals).
-pub fn cube_world(hand: Hand, cube: CubeSpec, params: PhysicsParams) -> Result<World> {
+/// The table with a cube resting on it at the origin, turned 45 deg so that its faces meet
+/// the fingers (which sit on the diagonals).
+pub fn cube_on_table(cube: CubeSpec) -> SceneSpec {
     let half = 0.5 * cube.size;
-    let scene = SceneSpec {
+    SceneSpec {
         table: Some(TableSpec {
             height: 0.0,
             friction: 0.5,
@@ -52,7 +52,13 @@ pub fn cube_world(hand: Hand, cube: CubeSpec, params: PhysicsParams) -> Result<W
             fixed: false,
             kinematic: false,
         }],
-    };
+    }
+}
+
+/// A palm-down hand over a cube resting on the table, the fingers open around it.
+pub fn cube_world(hand: Hand, cube: CubeSpec, params: PhysicsParams) -> Result<World> {
+    let half = 0.5 * cube.size;
+    let scene = cube_on_table(cube);
     let mut w = World::new(hand.clone(), &scene, params)?;
     w.place_palm(palm_down_at(&hand, [0.0, 0.0], half));
     w.place_actuators(&open_actuators(&hand, cube));

@@ -53,9 +53,11 @@ DOC = """
       quarter-turn symmetry).
 
     ## Rewards
-    Per step: `-d / 0.01 m - e / 0.1 rad - 0.01 |a|^2`, plus 1 while within the success
-    thresholds, plus 10 on success, minus 10 on a drop; `d` is the position error, `e` the yaw
-    error. A physics error gives 0.
+    Per step: `1 / (1 + d / 0.01 m) + 1 / (1 + e / 0.1 rad) - 0.01 |a|^2`, plus 1 while within
+    the success thresholds, plus 10 once when success is first reached, minus 10 on a drop; `d`
+    is the position error, `e` the yaw error. The shaping terms are positive (up to 1 each per
+    step) and success does not end the episode, so dropping the cube never pays and holding it
+    at the goal does. A physics error gives 0.
 
     ## Starting State
     The hand pinches the cube 20 mm above the table (an initial grasp made during reset; its
@@ -66,9 +68,11 @@ DOC = """
     away; goals are drawn the same way for every hand. `reset` returns an empty info.
 
     ## Episode End
-    Terminated on success (position error under 5 mm and yaw error under 0.1 rad held for 5
-    consecutive steps, `info["is_success"]`) or on a drop (the cube 15 mm below its start or 30
-    mm away sideways, `info["dropped"]`); truncated at `max_episode_steps` (100, 5 s). A physics
+    `info["is_success"]` is true while the position error is under 5 mm and the yaw error under
+    0.1 rad and have been for at least 5 consecutive steps; the episode goes on (an episode
+    counts as a success when it is true at its last step, as in Gymnasium-Robotics' hand
+    tasks). Terminated on a drop (the cube 15 mm below its start or 30 mm away sideways,
+    `info["dropped"]`); truncated at `max_episode_steps` (100, 5 s). A physics
     error (non-finite state, a body escaping) truncates the episode with zero reward and
     `info["physics_error"]`; its final observation has non-finite values set to 0.
 
@@ -105,7 +109,20 @@ def _native_batch(num_envs, hand, control, action_mode, wrist, privileged, start
     return spec, batch
 
 
-class CubeRepositionEnv(gym.Env):
+class _Renders:
+    """`render()` through the software renderer, created on first use."""
+
+    _renderer = None
+
+    def _frame(self, i: int) -> np.ndarray:
+        if self._renderer is None:
+            from ..render import Renderer
+
+            self._renderer = Renderer()
+        return self._renderer.render(self._batch.render_state(i))
+
+
+class CubeRepositionEnv(_Renders, gym.Env):
     __doc__ = "In-hand cube repositioning, one world (the batch with one env)." + DOC
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -125,7 +142,6 @@ class CubeRepositionEnv(gym.Env):
     ):
         reject_unknown(kwargs, OPTIONS)
         self.render_mode = check_render_mode(render_mode)
-        self._renderer = None
         threads = check_num_threads(num_threads, 1)
         self.hand, self._batch = _native_batch(1, hand, control, action_mode, wrist, privileged, start, max_episode_steps, threads)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
@@ -165,14 +181,10 @@ class CubeRepositionEnv(gym.Env):
         """With `render_mode="rgb_array"`: a 480 x 480 RGB image of the scene."""
         if self.render_mode != "rgb_array":
             return None
-        if self._renderer is None:
-            from ..render import Renderer
-
-            self._renderer = Renderer()
-        return self._renderer.render(self._batch.render_state(0))
+        return self._frame(0)
 
 
-class CubeRepositionVectorEnv(VectorEnv):
+class CubeRepositionVectorEnv(_Renders, VectorEnv):
     __doc__ = "In-hand cube repositioning, many worlds stepped in parallel in Rust." + DOC
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -194,7 +206,6 @@ class CubeRepositionVectorEnv(VectorEnv):
         reject_unknown(kwargs, OPTIONS + ("num_envs",))
         self.num_envs = check_num_envs(num_envs)
         self.render_mode = check_render_mode(render_mode)
-        self._renderer = None
         threads = check_num_threads(num_threads, self.num_envs)
         self.hand, self._batch = _native_batch(self.num_envs, hand, control, action_mode, wrist, privileged, start, max_episode_steps, threads)
         self.num_threads = threads
@@ -245,11 +256,7 @@ class CubeRepositionVectorEnv(VectorEnv):
         """With `render_mode="rgb_array"`: a tuple of 480 x 480 RGB images, one per env."""
         if self.render_mode != "rgb_array":
             return None
-        if self._renderer is None:
-            from ..render import Renderer
-
-            self._renderer = Renderer()
-        return tuple(self._renderer.render(self._batch.render_state(i)) for i in range(self.num_envs))
+        return tuple(self._frame(i) for i in range(self.num_envs))
 
     def inject_fault(self, i: int):
         """Make env i's next step fail (for tests of physics-error handling)."""

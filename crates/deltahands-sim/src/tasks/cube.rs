@@ -10,8 +10,7 @@ use rand_pcg::Pcg64;
 
 use crate::control::{ActionMap, ActionMode, Control, DELTA_SCALE, WRIST_SPEED, WRIST_YAW_RATE};
 use crate::grasp::{actuators_for_tips, grasp_height, ring};
-use crate::scene::{ObjectSpec, SceneSpec, Shape, TableSpec};
-use crate::scenes::SQUEEZE;
+use crate::scenes::{cube_on_table, CubeSpec, SQUEEZE};
 use crate::world::{rpy_rotation, PhysicsParams, Snapshot, World};
 
 /// Where an episode starts.
@@ -26,13 +25,13 @@ pub enum Start {
 /// Reward coefficients (see the env docstring).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reward {
-    /// Per metre of position error, scaled by 1/0.01 m.
+    /// Weight of the position term `1 / (1 + d / 0.01 m)`.
     pub position: f64,
-    /// Per radian of yaw error, scaled by 1/0.1 rad.
+    /// Weight of the yaw term `1 / (1 + e / 0.1 rad)`.
     pub yaw: f64,
     /// Each step within the success thresholds.
     pub within: f64,
-    /// On success (thresholds held for `hold_steps`).
+    /// Once, when the thresholds have been held for `hold_steps`.
     pub success: f64,
     /// On a drop.
     pub drop: f64,
@@ -244,23 +243,11 @@ impl CubeEnv {
         cfg.check()?;
         let map = ActionMap::new(&cfg.hand, cfg.control.clone(), cfg.action_mode, cfg.wrist)?;
         let half = 0.25 * (cfg.size[0] + cfg.size[1]);
-        let scene = SceneSpec {
-            table: Some(TableSpec {
-                height: 0.0,
-                friction: 0.5,
-            }),
-            objects: vec![ObjectSpec {
-                shape: Shape::Box {
-                    half_extents: [half; 3],
-                },
-                mass: 0.5 * (cfg.mass[0] + cfg.mass[1]),
-                friction: 0.5 * (cfg.friction[0] + cfg.friction[1]),
-                position: [0.0, 0.0, half],
-                rpy: [0.0, 0.0, std::f64::consts::FRAC_PI_4],
-                fixed: false,
-                kinematic: false,
-            }],
-        };
+        let scene = cube_on_table(CubeSpec {
+            size: 2.0 * half,
+            mass: 0.5 * (cfg.mass[0] + cfg.mass[1]),
+            friction: 0.5 * (cfg.friction[0] + cfg.friction[1]),
+        });
         let mut world = World::new(cfg.hand.clone(), &scene, cfg.physics)?;
         let lift = if cfg.start == Start::Hand { LIFT } else { 0.0 };
         let palm_home = Isometry3::from_parts(
@@ -467,14 +454,20 @@ impl CubeEnv {
             p.z < self.start_pos.z - 0.015 || (p.xy() - self.start_pos.xy()).norm() > 0.03;
         let rw = cfg.reward;
         let a2: f64 = action.iter().map(|a| (*a as f64).powi(2)).sum();
-        let mut r = -rw.position * d / 0.01 - rw.yaw * yaw.abs() / 0.1 - rw.action * a2;
+        // Positive shaping (in the style of IsaacGymEnvs' 1 / (d_rot + 0.1)): each error
+        // term gives up to 1 per step, so ending an episode early by dropping the cube
+        // never pays, and since success does not end the episode, staying at the goal does.
+        let mut r = rw.position / (1.0 + d / 0.01) + rw.yaw / (1.0 + yaw.abs() / 0.1) - rw.action * a2;
         if within {
             r += rw.within;
         }
+        // Success does not end the episode: the policy is rewarded for holding the cube at
+        // the goal until the time limit, and `is_success` reports whether it is held there.
         if self.held >= cfg.hold_steps {
-            r += rw.success;
+            if self.held == cfg.hold_steps {
+                r += rw.success;
+            }
             out.info.is_success = true;
-            out.terminated = true;
         }
         if dropped {
             r -= rw.drop;
