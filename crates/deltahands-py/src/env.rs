@@ -204,7 +204,10 @@ impl PyCubeBatch {
     /// `goal` (position, yaw).
     fn render_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         if i >= self.n {
-            return Err(argument("i", format!("allowed 0..={}, got {i}", self.n - 1)));
+            return Err(argument(
+                "i",
+                format!("allowed 0..={}, got {i}", self.n - 1),
+            ));
         }
         let b = self.inner.lock().expect("env lock");
         let e = b.env(i);
@@ -228,7 +231,9 @@ impl PyCubeBatch {
             }
         }
         d.set_item("legs", out(py, &[n, 3, 2, 3], &[], legs))?;
-        let tips: Vec<f64> = (0..n).flat_map(|k| w.tip_position(k).as_slice().to_vec()).collect();
+        let tips: Vec<f64> = (0..n)
+            .flat_map(|k| w.tip_position(k).as_slice().to_vec())
+            .collect();
         d.set_item("tips", out(py, &[n, 3], &[], tips))?;
         d.set_item("tip_radius", hand.spec().tip.radius)?;
         d.set_item("cube", pose(w.object_pose(0)))?;

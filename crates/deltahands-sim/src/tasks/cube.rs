@@ -457,7 +457,8 @@ impl CubeEnv {
         // Positive shaping (in the style of IsaacGymEnvs' 1 / (d_rot + 0.1)): each error
         // term gives up to 1 per step, so ending an episode early by dropping the cube
         // never pays, and since success does not end the episode, staying at the goal does.
-        let mut r = rw.position / (1.0 + d / 0.01) + rw.yaw / (1.0 + yaw.abs() / 0.1) - rw.action * a2;
+        let mut r =
+            rw.position / (1.0 + d / 0.01) + rw.yaw / (1.0 + yaw.abs() / 0.1) - rw.action * a2;
         if within {
             r += rw.within;
         }
