@@ -1,5 +1,7 @@
 """CI smoke-training: a short PPO run ends closer to the goal than the initial policy and the
-do-nothing policy, by at least 20% of the final goal distance, on the same held-out seeds."""
+do-nothing policy, by at least 20% of the final goal distance, on the same held-out seeds.
+The goal is a pose, so its distance is the position error plus 0.05 m/rad times the yaw error
+(0.1 rad counts as 5 mm, as in the success thresholds)."""
 
 import json
 import os
@@ -13,15 +15,15 @@ from deltahands.train import evaluate, load_config, load_run, train
 
 
 def test_smoke_training_beats_initial_and_do_nothing(tmp_path):
-    cfg = load_config(None, {"total_timesteps": 100_000, "num_envs": 32, "eval.every_timesteps": 10**9, "eval.episodes_during": 32, "eval.episodes_final": 64})
+    cfg = load_config(None, {"total_timesteps": 200_000, "eval.every_timesteps": 10**9, "eval.episodes_during": 64, "eval.episodes_final": 64})
     run = tmp_path / "run"
     s = train(cfg, str(run), progress_bar=False)
     for f in ["model.zip", "vecnormalize.pkl", "config.yaml", "progress.csv", "eval.csv", "learning_curve.png", "summary.json"]:
         assert (run / f).exists(), f
-    assert json.loads((run / "summary.json").read_text())["timesteps"] >= 100_000
+    assert json.loads((run / "summary.json").read_text())["timesteps"] >= 200_000
 
     cfg2, model, norm = load_run(str(run))
-    trained = s["final_goal_distance_m"]
+    trained = s["final_pose_error_m"]
     # The initial policy: a fresh model with the same seed, deterministic.
     from stable_baselines3 import PPO
 
@@ -29,5 +31,5 @@ def test_smoke_training_beats_initial_and_do_nothing(tmp_path):
     _, initial = evaluate(init, cfg, norm, 64, cfg["eval"]["seed"])
     # Do nothing: in delta mode a zero action holds every actuator where it is.
     _, nothing = evaluate(None, cfg, None, 64, cfg["eval"]["seed"], policy=lambda o: np.zeros((o.shape[0], 9), np.float32))
-    print(f"final goal distance: trained {trained * 1e3:.2f} mm, initial {initial * 1e3:.2f} mm, do-nothing {nothing * 1e3:.2f} mm")
+    print(f"final pose error: trained {trained * 1e3:.2f} mm, initial {initial * 1e3:.2f} mm, do-nothing {nothing * 1e3:.2f} mm")
     assert trained <= 0.8 * initial and trained <= 0.8 * nothing

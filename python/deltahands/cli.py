@@ -75,7 +75,7 @@ def _train(args) -> int:
     print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
     s = train(cfg, run_dir, progress_bar=not args.no_progress)
     print(f"success rate on {s['eval_episodes']} held-out episodes: {100 * s['success_rate']:.0f}%")
-    print(f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm")
+    print(f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error {s['final_yaw_error_rad']:.3f} rad")
     print(f"env steps/s: {s['env_steps_per_s']:.0f}, wall time: {s['wall_time_s'] / 60:.1f} min")
     print(f"learning curve: {os.path.join(run_dir, 'learning_curve.png')}; replay: deltahands enjoy {run_dir} --gif replay.gif")
     return 0

@@ -49,13 +49,20 @@ def _make_env(cfg, seed, num_envs=None):
     return make_vec_env(cfg["env_id"], num_envs=num_envs or cfg["num_envs"], seed=seed, **cfg.get("env", {}))
 
 
-def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, policy=None):
-    """Success rate and mean final goal distance (m) over `episodes` episodes on held-out
-    seeds; `policy(obs) -> actions` replaces the model when given (baselines)."""
+#: Metres of pose error per radian of yaw error: 0.1 rad counts as 5 mm, as the success
+#: thresholds (5 mm, 0.1 rad) weigh them.
+YAW_WEIGHT = 0.05
+
+
+def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, policy=None, detail=False):
+    """Success rate and mean final pose error over `episodes` episodes on held-out seeds:
+    the goal position error plus `YAW_WEIGHT` times the yaw error (m). With `detail`, also the
+    mean final position error (m) and yaw error (rad). `policy(obs) -> actions` replaces the
+    model when given (baselines)."""
     n = min(episodes, cfg["num_envs"])
     venv = _make_env(cfg, seed, n)
     obs = venv.reset()
-    done_eps, succ, dist = 0, [], []
+    done_eps, succ, dist, yaw = 0, [], [], []
     started = np.ones(n, bool)
     while done_eps < episodes:
         if policy is not None:
@@ -68,11 +75,14 @@ def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, pol
             if d and started[i]:
                 succ.append(infos[i]["is_success"])
                 dist.append(infos[i]["goal_distance"])
+                yaw.append(infos[i]["yaw_error"])
                 done_eps += 1
                 if done_eps >= episodes:
                     break
     venv.close()
-    return float(np.mean(succ[:episodes])), float(np.mean(dist[:episodes]))
+    d, e = np.array(dist[:episodes]), np.array(yaw[:episodes])
+    out = (float(np.mean(succ[:episodes])), float(np.mean(d + YAW_WEIGHT * e)))
+    return out + (float(d.mean()), float(e.mean())) if detail else out
 
 
 def _plot(curve, path, title):
@@ -86,8 +96,8 @@ def _plot(curve, path, title):
     ax.plot(steps, [r["success_rate"] for r in curve], "o-", color="tab:green", label="success rate")
     ax.set(xlabel="env steps", ylabel="success rate (deterministic policy)", ylim=(-0.02, 1.02), title=title)
     ax2 = ax.twinx()
-    ax2.plot(steps, [1e3 * r["goal_distance"] for r in curve], "s--", color="tab:blue", label="final goal distance")
-    ax2.set_ylabel("final goal distance (mm)")
+    ax2.plot(steps, [1e3 * r["goal_distance"] for r in curve], "s--", color="tab:blue", label="final pose error")
+    ax2.set_ylabel("final pose error (mm, 0.1 rad = 5 mm)")
     fig.legend(loc="upper center", bbox_to_anchor=(0.5, 0.9))
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -132,7 +142,7 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) 
     t0 = time.time()
     model.learn(int(cfg["total_timesteps"]), callback=Evaluate(), progress_bar=progress_bar)
     wall = time.time() - t0
-    s, d = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"])
+    s, d, dpos, dyaw = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"], detail=True)
     curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, "goal_distance": d, "wall_time": wall})
     model.save(os.path.join(run_dir, "model.zip"))
     venv.save(os.path.join(run_dir, "vecnormalize.pkl"))
@@ -147,7 +157,9 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) 
         "hand": env.get("hand"),
         "control": env.get("control"),
         "success_rate": s,
-        "final_goal_distance_m": d,
+        "final_pose_error_m": d,
+        "final_goal_distance_m": dpos,
+        "final_yaw_error_rad": dyaw,
         "eval_episodes": ev["episodes_final"],
         "timesteps": int(model.num_timesteps),
         "wall_time_s": wall,
