@@ -1,8 +1,9 @@
 """Env throughput: ``python -m deltahands.bench [--quick]``.
 
-For 1, 16, 64 and 256 envs on 1 thread and on all threads, the cube task's env steps/s
-(random actions, so episodes end and reset as early in training), beside the
-physics-only ceiling of the same schedule (pinched-cube worlds stepped with no task logic);
+For 1, 16, 64 and 256 envs on 1 thread and on all threads, the cube task's env steps/s with
+random actions (episodes end and reset as early in training) and with the cube held still
+(the situation of the ceiling's scene), beside the physics-only ceiling of the same schedule
+(pinched-cube worlds stepped with no task logic);
 then PPO's steps/s with this env against the same PPO on a zero-cost env of equal spaces.
 """
 
@@ -20,15 +21,20 @@ from . import _native
 from .hands import resolve_hand
 
 
-def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9") -> float:
+def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9", actions: str = "random") -> float:
+    """Env steps/s with `actions="random"` (uniform, so episodes end and reset as early in
+    training) or `"hold"` (the actuators kept where the reset grasp put them: the cube held
+    as in the physics-only ceiling's scene)."""
     env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads)
-    env.reset(seed=0)
+    obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
+    m = env.unwrapped.hand.num_actuators
+    stroke = env.unwrapped.hand.actuator_stroke
+    hold = lambda o: (2 * o[:, :m] / stroke - 1).astype(np.float32)
     acts = [rng.uniform(-1, 1, env.action_space.shape).astype(np.float32) for _ in range(16)]
-    env.step(acts[0])
     n, t0, k = 0, time.perf_counter(), 0
     while time.perf_counter() - t0 < seconds:
-        env.step(acts[k % 16])
+        obs, *_ = env.step(acts[k % 16] if actions == "random" else hold(obs))
         n += num_envs
         k += 1
     return n / (time.perf_counter() - t0)
@@ -79,9 +85,12 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000):
         def env_is_wrapped(self, cls, indices=None):
             return [False] * self.num_envs
 
+    from .train import load_config
+
+    ppo = load_config()["ppo"]  # the shipped cube config's PPO settings
     out = []
     for venv in (real, Free(real)):
-        model = PPO("MlpPolicy", venv, n_steps=256, batch_size=4096, n_epochs=5, device="cpu", seed=0)
+        model = PPO("MlpPolicy", venv, device="cpu", seed=0, **ppo)
         t = time.perf_counter()
         model.learn(timesteps)
         out.append(model.num_timesteps / (time.perf_counter() - t))
@@ -96,17 +105,17 @@ def main(argv=None):
     cores = os.cpu_count() or 1
     secs = 0.5 if args.quick else 3.0
     print(f"machine: {platform.processor() or platform.machine()}, {cores} cores; cube task, paper-9 hand, 20 Hz (5 x 10 ms physics steps)")
-    print(f"{'envs':>5} {'threads':>7} {'env steps/s':>12} {'physics ceiling':>16} {'share':>6}")
+    print(f"{'envs':>5} {'threads':>7} {'random actions':>15} {'holding the cube':>17} {'physics ceiling':>16} {'share (hold)':>13}")
     for n in (1, 16, 64, 256):
         for th in sorted({1, cores}):
             r = env_rate(n, th, secs)
+            h = env_rate(n, th, secs, actions="hold")
             c = ceiling(n, th)
-            print(f"{n:>5} {th:>7} {r:>12.0f} {c:>16.0f} {r / c:>6.0%}")
+            print(f"{n:>5} {th:>7} {r:>15.0f} {h:>17.0f} {c:>16.0f} {h / c:>13.0%}")
     if not args.no_ppo:
         ppo, free = ppo_rates(64, 8_192 if args.quick else 65_536)
-        share = 1.0 - ppo / free if free > ppo else 0.0
         env_share = (1 / ppo - 1 / free) / (1 / ppo)
-        print(f"PPO (64 envs, torch 1 thread): {ppo:.0f} env steps/s with the cube env, {free:.0f} with a zero-cost env; the env's share of PPO wall time: {env_share:.0%}")
+        print(f"PPO (shipped cube config, 64 envs, torch 1 thread): {ppo:.0f} env steps/s with the cube env, {free:.0f} with a zero-cost env of equal spaces; the env's share of PPO wall time: {env_share:.0%}")
 
 
 if __name__ == "__main__":
