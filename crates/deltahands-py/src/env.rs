@@ -27,36 +27,21 @@ pub struct PyCubeBatch {
 fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
     let n = infos.len();
     let d = PyDict::new(py);
-    d.set_item(
-        "is_success",
-        out(py, &[n], &[], infos.iter().map(|i| i.is_success).collect()),
-    )?;
-    d.set_item(
-        "physics_error",
-        out(
-            py,
-            &[n],
-            &[],
-            infos.iter().map(|i| i.physics_error).collect(),
-        ),
-    )?;
-    d.set_item(
-        "dropped",
-        out(py, &[n], &[], infos.iter().map(|i| i.dropped).collect()),
-    )?;
-    d.set_item(
-        "goal_distance",
-        out(
-            py,
-            &[n],
-            &[],
-            infos.iter().map(|i| i.goal_distance).collect(),
-        ),
-    )?;
-    d.set_item(
-        "yaw_error",
-        out(py, &[n], &[], infos.iter().map(|i| i.yaw_error).collect()),
-    )?;
+    let flags: [(&str, fn(&StepInfo) -> bool); 3] = [
+        ("is_success", |i| i.is_success),
+        ("physics_error", |i| i.physics_error),
+        ("dropped", |i| i.dropped),
+    ];
+    for (name, f) in flags {
+        d.set_item(name, out(py, &[n], &[], infos.iter().map(f).collect()))?;
+    }
+    let values: [(&str, fn(&StepInfo) -> f64); 2] = [
+        ("goal_distance", |i| i.goal_distance),
+        ("yaw_error", |i| i.yaw_error),
+    ];
+    for (name, f) in values {
+        d.set_item(name, out(py, &[n], &[], infos.iter().map(f).collect()))?;
+    }
     Ok(d)
 }
 
