@@ -24,10 +24,13 @@ pub struct PyCubeBatch {
     act_dim: usize,
 }
 
+/// An info key and how to read it from a step's info.
+type Field<T> = (&'static str, fn(&StepInfo) -> T);
+
 fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
     let n = infos.len();
     let d = PyDict::new(py);
-    let flags: [(&str, fn(&StepInfo) -> bool); 3] = [
+    let flags: [Field<bool>; 3] = [
         ("is_success", |i| i.is_success),
         ("physics_error", |i| i.physics_error),
         ("dropped", |i| i.dropped),
@@ -35,7 +38,7 @@ fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, Py
     for (name, f) in flags {
         d.set_item(name, out(py, &[n], &[], infos.iter().map(f).collect()))?;
     }
-    let values: [(&str, fn(&StepInfo) -> f64); 2] = [
+    let values: [Field<f64>; 2] = [
         ("goal_distance", |i| i.goal_distance),
         ("yaw_error", |i| i.yaw_error),
     ];
