@@ -48,6 +48,18 @@ fn info_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
+impl PyCubeBatch {
+    fn check_index(&self, i: usize) -> PyResult<()> {
+        if i >= self.n {
+            return Err(argument(
+                "i",
+                format!("allowed 0..={}, got {i}", self.n - 1),
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[pymethods]
 impl PyCubeBatch {
     #[new]
@@ -168,12 +180,7 @@ impl PyCubeBatch {
     /// Task state of env i for scripted policies: goal position (m), goal yaw (rad),
     /// cube half edge (m), palm position (m).
     fn task_state(&self, i: usize) -> PyResult<(Vec<f64>, f64, f64, Vec<f64>)> {
-        if i >= self.n {
-            return Err(argument(
-                "i",
-                format!("allowed 0..={}, got {i}", self.n - 1),
-            ));
-        }
+        self.check_index(i)?;
         let b = self.inner.lock().expect("env lock");
         let e = b.env(i);
         let (g, y) = e.goal();
@@ -191,12 +198,7 @@ impl PyCubeBatch {
     /// points, `tips` (N, 3), `tip_radius`, `cube` (position, quaternion), `cube_half`,
     /// `goal` (position, yaw).
     fn render_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
-        if i >= self.n {
-            return Err(argument(
-                "i",
-                format!("allowed 0..={}, got {i}", self.n - 1),
-            ));
-        }
+        self.check_index(i)?;
         let b = self.inner.lock().expect("env lock");
         let e = b.env(i);
         let w = e.world();
@@ -233,12 +235,7 @@ impl PyCubeBatch {
 
     /// Make env i's next step fail (tests of physics-error handling).
     fn inject_fault(&self, i: usize) -> PyResult<()> {
-        if i >= self.n {
-            return Err(argument(
-                "i",
-                format!("allowed 0..={}, got {i}", self.n - 1),
-            ));
-        }
+        self.check_index(i)?;
         self.inner
             .lock()
             .expect("env lock")
