@@ -576,9 +576,9 @@ impl World {
             return;
         }
         let dt = self.params.schedule.dt;
-        let stroke = self.hand.actuator_stroke().to_vec();
-        for (j, a) in self.s.actuators.iter_mut().enumerate() {
-            a.step(&self.params.actuator, stroke[j], dt);
+        let stroke = self.hand.actuator_stroke();
+        for (a, s) in self.s.actuators.iter_mut().zip(stroke) {
+            a.step(&self.params.actuator, *s, dt);
         }
         self.update_fingers();
         self.move_palm(dt);
