@@ -100,6 +100,7 @@ impl Rig {
                 fixed: false,
                 kinematic: true,
             }],
+            thread: None,
         };
         let mut w = World::new(self.hand.clone(), &scene, self.params)?;
         w.place_actuators(a.as_slice());

@@ -12,6 +12,7 @@ pub mod scene;
 pub mod scenes;
 pub mod schedule;
 pub mod tasks;
+pub mod thread;
 pub mod world;
 
 pub use actuator::{Actuator, ActuatorParams};

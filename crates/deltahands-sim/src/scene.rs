@@ -27,6 +27,19 @@ pub enum Shape {
     ConvexHull {
         points: Vec<[f64; 3]>,
     },
+    /// Several shapes rigidly joined (a bottle: body and neck), each at a position in the
+    /// body frame. Parts are not compounds themselves.
+    Compound {
+        parts: Vec<Part>,
+    },
+}
+
+/// One shape of a compound, centred at `position` (m, body frame), unrotated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Part {
+    pub shape: Shape,
+    pub position: [f64; 3],
 }
 
 /// A rigid object in the scene.
@@ -77,6 +90,9 @@ pub struct SceneSpec {
     pub table: Option<TableSpec>,
     #[serde(default)]
     pub objects: Vec<ObjectSpec>,
+    /// A screw thread joining two of the objects (a cap on a bottle).
+    #[serde(default)]
+    pub thread: Option<crate::thread::ThreadSpec>,
 }
 
 fn positive(out: &mut Vec<Problem>, field: String, v: f64, unit: &str) {
@@ -138,6 +154,28 @@ impl Shape {
                 positive(out, format!("{prefix}.radius"), *radius, "m");
                 positive(out, format!("{prefix}.half_height"), *half_height, "m");
             }
+            Shape::Compound { parts } => {
+                if parts.is_empty() {
+                    out.push(Problem::new(
+                        format!("{prefix}.parts"),
+                        "a compound needs at least one part",
+                    ));
+                }
+                for (i, part) in parts.iter().enumerate() {
+                    let pp = format!("{prefix}.parts[{i}]");
+                    if matches!(part.shape, Shape::Compound { .. }) {
+                        out.push(Problem::new(
+                            format!("{pp}.shape"),
+                            "a compound's parts cannot be compounds",
+                        ));
+                    } else {
+                        part.shape.problems(&format!("{pp}.shape"), out);
+                    }
+                    if part.position.iter().any(|v| !v.is_finite()) {
+                        out.push(Problem::new(format!("{pp}.position"), "must be finite (m)"));
+                    }
+                }
+            }
             Shape::ConvexHull { points } => {
                 if points.len() < 4 || points.iter().flatten().any(|v| !v.is_finite()) {
                     out.push(Problem::new(
@@ -196,6 +234,9 @@ impl SceneSpec {
                     "position and rpy must be finite",
                 ));
             }
+        }
+        if let Some(t) = &self.thread {
+            out.extend(t.problems(self.objects.len()));
         }
         out
     }

@@ -4,7 +4,8 @@ use deltahands_core::{Hand, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use crate::grasp::{actuators_for_tips, palm_down_at, ring};
-use crate::scene::{ObjectSpec, SceneSpec, Shape, TableSpec};
+use crate::scene::{ObjectSpec, Part, SceneSpec, Shape, TableSpec};
+use crate::thread::ThreadSpec;
 use crate::world::{PhysicsParams, World};
 
 /// The cube of the in-hand tasks: 30 mm, 30 g.
@@ -52,6 +53,7 @@ pub fn cube_on_table(cube: CubeSpec) -> SceneSpec {
             fixed: false,
             kinematic: false,
         }],
+        thread: None,
     }
 }
 
@@ -94,4 +96,120 @@ pub fn pinch_and_lift(w: &mut World, cube: CubeSpec, lift: f64) {
 /// The pose of a fixed world frame (identity), for readability at call sites.
 pub fn world_frame() -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::identity(), UnitQuaternion::identity())
+}
+
+/// A screw cap on a bottle: sizes of the cap-twisting scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CapSpec {
+    /// Cap radius, m (15 mm: a 30 mm cap).
+    pub radius: f64,
+    /// Cap height, m (15 mm).
+    pub height: f64,
+    /// Cap mass, kg (5 g).
+    pub mass: f64,
+    /// Cap friction coefficient (against the TPU tips the smaller one applies).
+    pub friction: f64,
+    /// Bottle body radius (m), height (m) and mass (kg, used when it stands free).
+    pub bottle_radius: f64,
+    pub bottle_height: f64,
+    pub bottle_mass: f64,
+    /// Neck radius (m) and height (m): the cap covers the neck when screwed home.
+    pub neck_radius: f64,
+    pub neck_height: f64,
+    /// Gap between the seated cap and the bottle's shoulder, m.
+    pub shoulder_gap: f64,
+    /// The bottle stands free on the table instead of being fixed to it.
+    pub free_bottle: bool,
+}
+
+impl Default for CapSpec {
+    fn default() -> Self {
+        Self {
+            radius: 0.015,
+            height: 0.015,
+            mass: 0.005,
+            friction: 0.8,
+            bottle_radius: 0.022,
+            bottle_height: 0.060,
+            bottle_mass: 0.300,
+            neck_radius: 0.012,
+            neck_height: 0.012,
+            shoulder_gap: 0.002,
+            free_bottle: false,
+        }
+    }
+}
+
+impl CapSpec {
+    /// World height of the seated cap's centre, m (the table top at 0).
+    pub fn cap_centre_z(&self) -> f64 {
+        self.bottle_height + self.shoulder_gap + 0.5 * self.height
+    }
+}
+
+/// Object indices in [`cap_on_bottle`].
+pub const CAP: usize = 0;
+pub const BOTTLE: usize = 1;
+
+/// The table with a bottle standing at the origin and a cap screwed home on its neck
+/// (object 0 the cap, object 1 the bottle), joined by `thread` (its object indices and
+/// anchors are filled in here).
+pub fn cap_on_bottle(cap: CapSpec, thread: ThreadSpec) -> SceneSpec {
+    let hb = 0.5 * cap.bottle_height;
+    let seat = cap.bottle_height + cap.shoulder_gap;
+    // The cap's inner depth is the thread plus the skirt: it clears the neck after it.
+    let mut thread = thread;
+    thread.cap = CAP;
+    thread.bottle = BOTTLE;
+    thread.bottle_anchor = [0.0, 0.0, seat - hb];
+    thread.cap_anchor = [0.0, 0.0, -0.5 * cap.height];
+    thread.skirt = (cap.bottle_height + cap.neck_height - seat - thread.lift_at(thread.release_angle()))
+        .max(0.0005);
+    SceneSpec {
+        table: Some(TableSpec {
+            height: 0.0,
+            friction: 0.5,
+        }),
+        objects: vec![
+            ObjectSpec {
+                shape: Shape::Cylinder {
+                    radius: cap.radius,
+                    half_height: 0.5 * cap.height,
+                },
+                mass: cap.mass,
+                friction: cap.friction,
+                position: [0.0, 0.0, cap.cap_centre_z()],
+                rpy: [0.0; 3],
+                fixed: false,
+                kinematic: false,
+            },
+            ObjectSpec {
+                shape: Shape::Compound {
+                    parts: vec![
+                        Part {
+                            shape: Shape::Cylinder {
+                                radius: cap.bottle_radius,
+                                half_height: hb,
+                            },
+                            position: [0.0; 3],
+                        },
+                        Part {
+                            shape: Shape::Cylinder {
+                                radius: cap.neck_radius,
+                                half_height: 0.5 * cap.neck_height,
+                            },
+                            position: [0.0, 0.0, hb + 0.5 * cap.neck_height],
+                        },
+                    ],
+                },
+                mass: cap.bottle_mass,
+                friction: 0.6,
+                position: [0.0, 0.0, hb],
+                rpy: [0.0; 3],
+                fixed: !cap.free_bottle,
+                kinematic: false,
+            },
+        ],
+        thread: Some(thread),
+    }
 }

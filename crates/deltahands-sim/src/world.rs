@@ -19,6 +19,7 @@ use crate::compliance::{ComplianceParams, FingerCompliance};
 use crate::convert;
 use crate::scene::{SceneSpec, Shape};
 use crate::schedule::Schedule;
+use crate::thread::{twist, wrap, ThreadPhase, ThreadState};
 
 /// Physical parameters of a world; every field can be randomised per episode.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -119,6 +120,7 @@ pub struct Snapshot {
     tip_force: Vec<Vector3<f64>>,
     time: f64,
     error: Option<String>,
+    thread: Option<ThreadState>,
 }
 
 struct Handles {
@@ -128,6 +130,7 @@ struct Handles {
     joints: Vec<ImpulseJointHandle>,
     objects: Vec<RigidBodyHandle>,
     object_colliders: Vec<ColliderHandle>,
+    thread: Option<ImpulseJointHandle>,
 }
 
 pub struct World {
@@ -148,6 +151,11 @@ pub struct World {
     /// Finger frames in the hand frame, as isometries.
     finger_isos: Vec<Isometry3<f64>>,
 }
+
+/// Damping of the thread's friction motor, N m s/rad. Below its torque cap the motor is a
+/// damper, so a torque `tau` creeps at `tau / damping`: 1e4 keeps the creep under 3e-6 rad/s
+/// at the largest friction (25 mN m), and rapier solves it implicitly (stable at any value).
+const THREAD_MOTOR_DAMPING: f32 = 1.0e4;
 
 const GROUP_HAND: Group = Group::GROUP_1;
 const GROUP_TIPS: Group = Group::GROUP_2;
@@ -189,37 +197,58 @@ fn contact_impulse(n: &Vector3<f64>, d: &ContactData) -> Vector3<f64> {
     normal + t1 * total.x + t2 * total.y
 }
 
-fn collider_for(shape: &Shape) -> Result<ColliderBuilder> {
+/// The parry shape of `shape` and its pose in the body frame (rapier's cylinders stand on
+/// y; ours on z).
+fn shared_shape(shape: &Shape) -> Result<(SharedShape, Pose)> {
+    let upright = Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
     Ok(match shape {
-        Shape::Box { half_extents: h } => {
-            ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
-        }
-        Shape::Sphere { radius } => ColliderBuilder::ball(*radius as f32),
+        Shape::Box { half_extents: h } => (
+            SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
+            Pose::IDENTITY,
+        ),
+        Shape::Sphere { radius } => (SharedShape::ball(*radius as f32), Pose::IDENTITY),
         Shape::Cylinder {
             radius,
             half_height,
-        } => ColliderBuilder::cylinder(*half_height as f32, *radius as f32).rotation(Vector::new(
-            std::f32::consts::FRAC_PI_2,
-            0.0,
-            0.0,
-        )),
+        } => (
+            SharedShape::cylinder(*half_height as f32, *radius as f32),
+            upright,
+        ),
         Shape::Capsule {
             radius,
             half_height,
-        } => ColliderBuilder::capsule_z(*half_height as f32, *radius as f32),
+        } => (
+            SharedShape::capsule_z(*half_height as f32, *radius as f32),
+            Pose::IDENTITY,
+        ),
         Shape::ConvexHull { points } => {
             let pts: Vec<Vector> = points
                 .iter()
                 .map(|p| Vector::new(p[0] as f32, p[1] as f32, p[2] as f32))
                 .collect();
-            ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
+            let hull = SharedShape::convex_hull(&pts).ok_or_else(|| {
                 Error::Config(vec![Problem::new(
                     "shape.points",
                     "the points are degenerate (coplanar or repeated)",
                 )])
-            })?
+            })?;
+            (hull, Pose::IDENTITY)
+        }
+        Shape::Compound { parts } => {
+            let mut v = Vec::with_capacity(parts.len());
+            for p in parts {
+                let (s, local) = shared_shape(&p.shape)?;
+                let at = Pose::from_translation(convert::vec(&Vector3::from(p.position)));
+                v.push((at * local, s));
+            }
+            (SharedShape::compound(v), Pose::IDENTITY)
         }
     })
+}
+
+fn collider_for(shape: &Shape) -> Result<ColliderBuilder> {
+    let (s, local) = shared_shape(shape)?;
+    Ok(ColliderBuilder::new(s).position(local))
 }
 
 impl World {
@@ -360,6 +389,40 @@ impl World {
             objects.push(body);
             object_colliders.push(ch);
         }
+        let mut thread_handle = None;
+        let mut thread_state = None;
+        if let Some(t) = scene.thread {
+            let (bottle, cap) = (objects[t.bottle], objects[t.cap]);
+            // Viscous friction as the cap's angular damping (rapier integrates it
+            // implicitly): damping = viscous / I_zz.
+            let izz = bodies[cap]
+                .mass_properties()
+                .local_mprops
+                .reconstruct_inertia_matrix()
+                .z_axis
+                .z as f64;
+            bodies[cap].set_angular_damping((t.viscous / izz.max(1e-12)) as f32);
+            // A released cap falling back onto the neck (0.5 m/s: 5 mm per step) must meet it:
+            // predict its contacts 10 mm ahead (rapier's default is 0.02 mm here).
+            bodies[cap].set_soft_ccd_prediction(0.01);
+            let mut joint = GenericJointBuilder::new(
+                JointAxesMask::LIN_AXES | JointAxesMask::ANG_X | JointAxesMask::ANG_Y,
+            )
+            .local_frame1(Pose::from_translation(convert::vec(&Vector3::from(
+                t.bottle_anchor,
+            ))))
+            .local_frame2(Pose::from_translation(convert::vec(&Vector3::from(
+                t.cap_anchor,
+            ))))
+            .contacts_enabled(false)
+            .build();
+            joint.set_motor_model(JointAxis::AngZ, MotorModel::ForceBased);
+            joint.set_motor_velocity(JointAxis::AngZ, 0.0, THREAD_MOTOR_DAMPING);
+            joint.set_motor_max_force(JointAxis::AngZ, t.static_torque as f32);
+            joint.set_limits(JointAxis::AngZ, [0.0, std::f32::consts::PI]);
+            thread_handle = Some(joints.insert(bottle, cap, joint, true));
+            thread_state = Some(ThreadState::new(t));
+        }
         // Contacts of light fingertips need much stiffer regularisation than rapier's
         // game-tuned default (30 / 60 Hz, mass-scaled): at 4 g and 60 Hz a tip pushing
         // with 5 N would sink several millimetres into a plate. Coulomb friction per
@@ -395,6 +458,7 @@ impl World {
                 tip_force: vec![Vector3::zeros(); n],
                 time: 0.0,
                 error: None,
+                thread: thread_state,
             },
             h: Handles {
                 palm,
@@ -403,6 +467,7 @@ impl World {
                 joints: joint_handles,
                 objects,
                 object_colliders,
+                thread: thread_handle,
             },
             pipeline: PhysicsPipeline::new(),
             ccd: CCDSolver::new(),
@@ -582,6 +647,7 @@ impl World {
         }
         self.update_fingers();
         self.move_palm(dt);
+        self.drive_thread();
         let gravity = Vector::new(0.0, 0.0, -self.params.gravity as f32);
         let s = &mut self.s;
         self.pipeline.step(
@@ -600,6 +666,15 @@ impl World {
             &(),
         );
         s.time += dt;
+        // External pushes (tests, experiments) last one step: rapier keeps user forces
+        // until they are reset.
+        for &b in self.h.tips.iter().chain(&self.h.objects) {
+            let body = &mut s.bodies[b];
+            body.reset_forces(false);
+            body.reset_torques(false);
+        }
+        self.track_thread(dt);
+        let s = &mut self.s;
         for (k, &c) in self.h.tip_colliders.iter().enumerate() {
             let mut f = Vector3::zeros();
             for pair in s.narrow_phase.contact_pairs_with(c) {
@@ -738,6 +813,16 @@ impl World {
         b.add_force(convert::vec(&force), true);
     }
 
+    /// Apply an external force (N) and torque (N m), world frame, to object i for the
+    /// next step only.
+    pub fn push_object(&mut self, i: usize, force: Vector3<f64>, torque: Vector3<f64>) {
+        let b = &mut self.s.bodies[self.h.objects[i]];
+        b.reset_forces(true);
+        b.reset_torques(true);
+        b.add_force(convert::vec(&force), true);
+        b.add_torque(convert::vec(&torque), true);
+    }
+
     /// Total kinetic energy of the dynamic bodies, J.
     pub fn kinetic_energy(&self) -> f64 {
         self.h
@@ -824,5 +909,110 @@ impl World {
     /// Move a kinematic object to `pose` over the next step.
     pub fn move_kinematic_object(&mut self, i: usize, pose: Isometry3<f64>) {
         self.s.bodies[self.h.objects[i]].set_next_kinematic_position(convert::pose(&pose));
+    }
+
+    /// The thread's state, if the scene has one.
+    pub fn thread(&self) -> Option<&ThreadState> {
+        self.s.thread.as_ref()
+    }
+
+    /// Set the thread's friction torques, N m (per-episode randomisation).
+    pub fn set_thread_friction(&mut self, static_torque: f64, kinetic_torque: f64) {
+        if let Some(t) = &mut self.s.thread {
+            t.spec.static_torque = static_torque;
+            t.spec.kinetic_torque = kinetic_torque.min(static_torque);
+        }
+    }
+
+    /// Lift of the cap's anchor above the bottle's seat along the bottle axis, m.
+    pub fn thread_lift(&self) -> f64 {
+        let (Some(t), Some(h)) = (&self.s.thread, self.h.thread) else {
+            return 0.0;
+        };
+        let _ = h;
+        let bottle = convert::na_pose(self.s.bodies[self.h.objects[t.spec.bottle]].position());
+        let cap = convert::na_pose(self.s.bodies[self.h.objects[t.spec.cap]].position());
+        let seat = bottle * nalgebra::Point3::from(Vector3::from(t.spec.bottle_anchor));
+        let anchor = cap * nalgebra::Point3::from(Vector3::from(t.spec.cap_anchor));
+        (anchor - seat).dot(&crate::thread::axis(&bottle.rotation))
+    }
+
+    /// Before a step: point the thread joint at the helix and set the friction cap.
+    fn drive_thread(&mut self) {
+        let (Some(t), Some(h)) = (&mut self.s.thread, self.h.thread) else {
+            return;
+        };
+        let spec = t.spec;
+        let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
+        match t.phase {
+            ThreadPhase::Engaged => {
+                // The anchor leads by one step of the current speed, so a turning cap does
+                // not lag the helix.
+                let lift = spec.lift_at(t.angle + t.speed * self.params.schedule.dt);
+                let anchor = Vector3::from(spec.bottle_anchor) + Vector3::z() * lift;
+                joint.set_local_frame1(Pose::from_translation(convert::vec(&anchor)));
+                t.sliding = t.speed.abs() > spec.slip_speed;
+                let cap = if t.sliding {
+                    spec.kinetic_torque
+                } else {
+                    spec.static_torque
+                };
+                joint.set_motor_max_force(JointAxis::AngZ, cap as f32);
+                // The seat stop (an angular limit) is valid while the twist and the
+                // unwrapped angle agree, in the first half turn.
+                if t.angle < std::f64::consts::FRAC_PI_2 {
+                    joint.set_limits(JointAxis::AngZ, [0.0, std::f32::consts::PI]);
+                } else {
+                    joint.limit_axes.remove(JointAxesMask::ANG_Z);
+                }
+            }
+            ThreadPhase::Released | ThreadPhase::Free => {}
+        }
+    }
+
+    /// After a step: unwrap the cap angle and move through the thread's phases.
+    fn track_thread(&mut self, dt: f64) {
+        let Some(h) = self.h.thread else {
+            return;
+        };
+        let Some(t) = &mut self.s.thread else {
+            return;
+        };
+        let spec = t.spec;
+        let bottle = &self.s.bodies[self.h.objects[spec.bottle]];
+        let cap = &self.s.bodies[self.h.objects[spec.cap]];
+        let qb = convert::na_quat(*bottle.rotation());
+        let qc = convert::na_quat(*cap.rotation());
+        let tw = twist(&qb, &qc);
+        let d = wrap(tw - t.last_twist);
+        t.last_twist = tw;
+        t.angle += d;
+        t.speed = d / dt;
+        if t.phase == ThreadPhase::Engaged && t.angle >= spec.release_angle() {
+            t.phase = ThreadPhase::Released;
+            let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
+            joint.locked_axes.remove(JointAxesMask::LIN_Z);
+            joint.motor_axes.remove(JointAxesMask::ANG_Z);
+            joint.limit_axes.remove(JointAxesMask::ANG_Z);
+            // Resting on the last thread: it can rise, not fall back.
+            joint.set_limits(JointAxis::LinZ, [0.0, 1.0]);
+        }
+        if t.phase == ThreadPhase::Released {
+            let lift = {
+                let bp = convert::na_pose(bottle.position());
+                let cp = convert::na_pose(cap.position());
+                let seat = bp * nalgebra::Point3::from(Vector3::from(spec.bottle_anchor));
+                let anchor = cp * nalgebra::Point3::from(Vector3::from(spec.cap_anchor));
+                (anchor - seat).dot(&crate::thread::axis(&bp.rotation))
+            };
+            if lift > spec.lift_at(spec.release_angle()) + spec.skirt {
+                t.phase = ThreadPhase::Free;
+                let joint = &mut self.s.joints.get_mut(h, true).expect("thread joint").data;
+                joint.locked_axes = JointAxesMask::empty();
+                joint.limit_axes = JointAxesMask::empty();
+                joint.motor_axes = JointAxesMask::empty();
+                joint.contacts_enabled = true;
+            }
+        }
     }
 }
