@@ -11,7 +11,7 @@ import deltahands as dh
 from deltahands.envs import ENV_IDS
 
 HANDS = ["paper-12", "paper-9", "paper-5"]
-CONTROLS = ["actuators", "fingertips", "synergy:circle_xy", "synergy:square"]
+CONTROLS = ["actuators", "fingertips", "synergy:circle", "synergy:circle_xy", "synergy:square"]
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -51,9 +51,11 @@ def _rollout_vec(env, steps, rng):
 @pytest.mark.parametrize("hand", HANDS)
 def test_vector_env_equals_sync_vector_env_of_single_envs(env_id, hand):
     n = 3
-    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", hand=hand, num_threads=2)
+    # A short time limit, so that every task ends episodes within the rollout.
+    kw = dict(hand=hand, max_episode_steps=25)
+    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=2, **kw)
     assert native.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-    sync = SyncVectorEnv([lambda: gym.make(env_id, hand=hand) for _ in range(n)], autoreset_mode=AutoresetMode.SAME_STEP)
+    sync = SyncVectorEnv([lambda: gym.make(env_id, **kw) for _ in range(n)], autoreset_mode=AutoresetMode.SAME_STEP)
     a = _rollout_vec(native, 60, np.random.default_rng(0))
     b = _rollout_vec(sync, 60, np.random.default_rng(0))
     assert len(a) == len(b)
@@ -155,8 +157,9 @@ def test_single_env_pickles_its_arguments(env_id):
     assert spec.vector_entry_point
 
 
-def test_async_vectorization_works():
-    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=2, vectorization_mode="async")
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_async_vectorization_works(env_id):
+    env = gym.make_vec(env_id, num_envs=2, vectorization_mode="async")
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step(env.action_space.sample())
     assert obs.shape[0] == 2
@@ -172,10 +175,16 @@ def test_rendering(env_id):
     env.reset(seed=0)
     a = env.render()
     assert a.shape == (480, 480, 3) and a.dtype == np.uint8
-    # The cube (red) and the goal (green wireframe) are in the picture.
+    # The task's objects are in the picture: the cube (red) and the goal (green
+    # wireframe); the cap (red) on the bottle (blue).
     red = (a[..., 0] > 150) & (a[..., 1] < 90) & (a[..., 2] < 90)
     green = (a[..., 1] > 140) & (a[..., 0] < 60) & (a[..., 2] < 100)
-    assert red.sum() > 500 and green.sum() > 20
+    blue = (a[..., 2] > 120) & (a[..., 0] < 90) & (a[..., 1] < 150)
+    assert red.sum() > 500
+    if "Cube" in env_id:
+        assert green.sum() > 20
+    else:
+        assert blue.sum() > 2000
     for _ in range(10):
         env.step(env.action_space.sample())
     assert not np.array_equal(env.render(), a)

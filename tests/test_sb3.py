@@ -16,7 +16,7 @@ from deltahands.sb3 import make_vec_env
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-@pytest.mark.parametrize("hand, control", list(itertools.product(["paper-12", "paper-9", "paper-5"], ["actuators", "fingertips", "synergy:circle_xy", "synergy:square"])))
+@pytest.mark.parametrize("hand, control", list(itertools.product(["paper-12", "paper-9", "paper-5"], ["actuators", "fingertips", "synergy:circle", "synergy:circle_xy", "synergy:square"])))
 def test_sb3_check_env(env_id, hand, control):
     env = gym.make(env_id, hand=hand, control=control)
     check_env(env.unwrapped, warn=False)

@@ -1,5 +1,9 @@
 """Scripted reference policies: baselines, and proof that the goals are reachable.
 
+``CapScriptedPolicy`` turns a screw cap by a gait: close the fingers on the cap, twist the
+grasp ring, open, turn the ring back, and again; each phase ends when the actuators have
+reached their targets (non-privileged observations only).
+
 ``CubeScriptedPolicy`` moves the pinch grasp itself: it keeps the four contact points on a
 squeezed ring around the cube and shifts and turns that ring toward the goal with an
 integral controller on the cube's position and yaw error (privileged observations), through
@@ -48,7 +52,7 @@ class CubeScriptedPolicy:
     def reset(self):
         self.shift = np.zeros(3)
         self.turn = 0.0
-        self.half = self.env.task_state()[2] if isinstance(self.env, CubeRepositionEnv) else 0.015
+        self.half = self.env.task_state()["cube_half"] if isinstance(self.env, CubeRepositionEnv) else 0.015
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         err = obs[self.layout["goal_error"]]
@@ -62,6 +66,112 @@ class CubeScriptedPolicy:
         platforms = tips - np.einsum("kij,j->ki", self.rot, self.offset)
         act, _ = self.hand.ik(platforms)
         return (2.0 * act / self.stroke - 1.0).astype(np.float32)
+
+
+class _Ring:
+    """Actuator commands that put the contact tips on a ring about the palm axis."""
+
+    def __init__(self, hand):
+        g = hand.geometry(0)
+        tip = hand.tip
+        self.hand = hand
+        self.r = tip["radius"]
+        self.offset = np.asarray(tip["offset"])
+        self.z = np.sqrt(g["link_length"] ** 2 - (g["base_radius"] - g["ee_radius"]) ** 2) + 0.5 * g["stroke"] + self.offset[2]
+        self.angles = np.asarray(hand.finger_angles)
+        _, self.rot = hand.finger_frames()
+        self.stroke = np.asarray(hand.actuator_stroke)
+
+    def actuators(self, rho: float, turn: float, shift=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Normalised actuator targets for tips on a ring of radius `rho` (m) turned by
+        `turn` (rad, counter-clockwise seen from above: the palm-down hand frame turns the
+        other way), shifted by `shift` (world x, y, z, m)."""
+        a = self.angles - turn
+        tips = np.stack([rho * np.cos(a), rho * np.sin(a), np.full_like(a, self.z)], axis=1)
+        tips += np.array([shift[0], -shift[1], -shift[2]])
+        platforms = tips - np.einsum("kij,j->ki", self.rot, self.offset)
+        act, _ = self.hand.ik(platforms)
+        return (2.0 * act / self.stroke - 1.0).astype(np.float32)
+
+
+class CapScriptedPolicy:
+    """Scripted gait for ``DeltaHands/CapTwist-v0`` with ``action_mode="absolute"`` and
+    ``control="actuators"`` or ``"synergy:circle"`` (the paper's opening synergy: the gait
+    is then a path in its radius and twist): grasp, twist by `twist` rad, release, return,
+    regrasp.
+
+    It reads only the actuator positions and targets; a phase ends when every actuator is
+    within `tolerance` (m) of its target, or after `timeout` steps."""
+
+    PHASES = ("close", "twist", "open", "return")
+
+    def __init__(self, env, twist: float = 0.5, squeeze: float = 0.004, gap: float = 0.003, tolerance: float = 2e-4, timeout: int = 40, cap_radius: float = 0.015):
+        u = env.unwrapped
+        self.ring = _Ring(u.hand)
+        self.m = u.hand.num_actuators
+        self.twist, self.tol, self.timeout = twist, tolerance, timeout
+        self.closed = cap_radius + self.ring.r - squeeze
+        self.open = cap_radius + self.ring.r + gap
+        control = u._kwargs["control"]
+        self.synergy = None
+        if control == "synergy:circle":
+            from .synergies import Synergy
+
+            self.synergy = Synergy("circle", u.hand)
+            # The platform circle under the tip ring (the tips sit at an offset from the
+            # platforms), and the platforms' height.
+            ring = self.ring
+            plat = lambda rho: np.stack([rho * np.cos(ring.angles), rho * np.sin(ring.angles), np.full(len(ring.angles), ring.z)], 1) - np.einsum("kij,j->ki", ring.rot, ring.offset)
+            self._plat_r = lambda rho: float(np.linalg.norm(plat(rho)[:, :2], axis=1).mean())
+            self._plat_z = float(plat(self.closed)[:, 2].mean())
+        elif control != "actuators":
+            raise ValueError(f"CapScriptedPolicy drives control='actuators' or 'synergy:circle', not {control!r}")
+        self.reset()
+
+    def reset(self):
+        self.phase, self.t = 0, 0
+
+    def _command(self, phase: int) -> np.ndarray:
+        name = self.PHASES[phase]
+        rho = self.closed if name in ("close", "twist") else self.open
+        turn = 0.5 * self.twist if name in ("twist", "open") else -0.5 * self.twist
+        if self.synergy is not None:
+            # Latent in [-1, 1] per dimension: radius, twist (hand frame: the palm-down
+            # hand turns the other way), height.
+            value = [self._plat_r(rho), -turn, self._plat_z]
+            return np.array([np.clip(2 * (v - lo) / (hi - lo) - 1, -1, 1) for v, (_, lo, hi, _) in zip(value, self.synergy.dims)], np.float32)
+        return self.ring.actuators(rho, turn)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        pos, tgt = obs[: self.m], obs[self.m : 2 * self.m]
+        self.t += 1
+        if self.t > 1 and (np.abs(pos - tgt).max() < self.tol or self.t > self.timeout):
+            self.phase, self.t = (self.phase + 1) % 4, 0
+        return self._command(self.phase)
+
+
+def evaluate_cap_scripted(hand: str = "paper-9", episodes: int = 100, seed: int = 1000, **env_kwargs) -> dict:
+    """Success rate, mean turns and mean steps of the scripted gait over `episodes`
+    seeded episodes."""
+    import gymnasium as gym
+
+    env = gym.make("DeltaHands/CapTwist-v0", hand=hand, **env_kwargs)
+    pol = CapScriptedPolicy(env)
+    wins, turns, steps = 0, [], []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        pol.reset()
+        n = 0
+        while True:
+            obs, _, term, trunc, info = env.step(pol(obs))
+            n += 1
+            if term or trunc:
+                wins += bool(info["is_success"])
+                turns.append(info["turns"])
+                if info["is_success"]:
+                    steps.append(n)
+                break
+    return {"success": wins / episodes, "turns": float(np.mean(turns)), "steps": float(np.mean(steps)) if steps else float("nan")}
 
 
 def evaluate_cube_scripted(hand: str, episodes: int = 100, seed: int = 1000) -> float:
@@ -82,4 +192,4 @@ def evaluate_cube_scripted(hand: str, episodes: int = 100, seed: int = 1000) -> 
     return wins / episodes
 
 
-__all__ = ["CubeScriptedPolicy", "evaluate_cube_scripted"]
+__all__ = ["CubeScriptedPolicy", "evaluate_cube_scripted", "CapScriptedPolicy", "evaluate_cap_scripted"]

@@ -1,8 +1,9 @@
 """A small software renderer for DeltaHands scenes (Pillow, painter's algorithm).
 
 It draws the table, the palm, each finger's three Delta links from the kinematics, the
-platforms, the TPU tips, the cube and the goal (a green wireframe cube) with a perspective
-camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
+platforms, the TPU tips and the task's bodies (boxes and cylinders, e.g. the cube and its
+goal as a green wireframe, or the bottle and its cap, whose side faces alternate in shade so
+that its turning shows) with a perspective camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
 `render_mode="rgb_array"` (the README gives the measured frame rate) and needs no GPU, display
 or OpenGL.
 """
@@ -63,6 +64,31 @@ class Renderer:
             col = tuple(int(c * shade) for c in colour)
             items.append((float(z[list(face)].mean()), "poly", [tuple(uv[i]) for i in face], None if wire else col, outline or (30, 30, 30)))
 
+    def _cylinder(self, items, centre, rot, radius, half, colour, sides=16, stripes=True):
+        a = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+        ring = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(sides)], 1)
+        top = centre + (ring + [0, 0, half]) @ rot.T
+        bot = centre + (ring - [0, 0, half]) @ rot.T
+        for i in range(sides):
+            j = (i + 1) % sides
+            quad = np.stack([bot[i], bot[j], top[j], top[i]])
+            n = np.cross(quad[1] - quad[0], quad[3] - quad[0])
+            n /= np.linalg.norm(n) + 1e-12
+            if np.dot(n, quad.mean(0) - self.eye) >= 0:
+                continue
+            shade = 0.55 + 0.45 * max(0.0, float(n @ _LIGHT))
+            if stripes and i % 4 == 0:
+                shade *= 0.6
+            uv, z = self.project(quad)
+            items.append((float(z.mean()), "poly", [tuple(p) for p in uv], tuple(int(c * shade) for c in colour), None))
+        for face, sign in ((top, 1.0), (bot, -1.0)):
+            n = rot @ np.array([0, 0, sign])
+            if np.dot(n, face.mean(0) - self.eye) >= 0:
+                continue
+            shade = 0.55 + 0.45 * max(0.0, float(n @ _LIGHT))
+            uv, z = self.project(face)
+            items.append((float(z.mean()), "poly", [tuple(p) for p in uv], tuple(int(c * shade) for c in colour), (30, 30, 30)))
+
     def render(self, s: dict) -> np.ndarray:
         img = Image.new("RGB", (self.w, self.h), (236, 240, 245))
         d = ImageDraw.Draw(img)
@@ -95,15 +121,19 @@ class Renderer:
             (c,), zc = self.project(tips[k][None])
             rad = self.focal * r / zc[0]
             items.append((float(zc[0]) - r, "ball", tuple(c), (225, 225, 215), rad))
-        cube = np.asarray(s["cube"])
-        self._box(items, cube[:3], quat_matrix(cube[3:]), np.full(3, s["cube_half"]), (200, 60, 50))
-        g = np.asarray(s["goal"])
-        c, sn = np.cos(g[3]), np.sin(g[3])
-        grot = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1.0]])
-        self._box(items, g[:3], grot, np.full(3, s["cube_half"]), (0, 0, 0), outline=(20, 170, 60), wire=True)
+        for b in s["bodies"]:
+            p = np.asarray(b["pose"])
+            col = tuple(b["colour"])
+            if b["kind"] == "box":
+                if b["wire"]:
+                    self._box(items, p[:3], quat_matrix(p[3:]), np.asarray(b["size"]), (0, 0, 0), outline=col, wire=True)
+                else:
+                    self._box(items, p[:3], quat_matrix(p[3:]), np.asarray(b["size"]), col)
+            else:
+                self._cylinder(items, p[:3], quat_matrix(p[3:]), b["size"][0], b["size"][1], col)
         for _, kind, geom, col, extra in sorted(items, key=lambda i: -i[0]):
             if kind == "poly":
-                d.polygon(geom, fill=col, outline=extra)
+                d.polygon(geom, fill=col, outline=extra if extra is not None else col)
             elif kind == "line":
                 d.line(geom, fill=col, width=extra)
             elif kind == "dot":

@@ -12,7 +12,6 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvObs, VecEnvStepReturn
 
-from .envs.cube import INFO_KEYS
 from .errors import ArgumentError
 
 
@@ -45,14 +44,15 @@ class DeltaHandsVecEnv(VecEnv):
         dones = term | trunc
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         live = info.get("_is_success", np.zeros(self.num_envs, bool))
+        keys = self.venv.info_keys
         for i in range(self.num_envs):
             if dones[i]:
                 fi = info["final_info"]
-                d = {k: fi[k][i].item() for k in INFO_KEYS}
+                d = {k: fi[k][i].item() for k in keys}
                 d["terminal_observation"] = info["final_obs"][i]
                 d["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
             elif live[i]:
-                d = {k: info[k][i].item() for k in INFO_KEYS}
+                d = {k: info[k][i].item() for k in keys}
             else:
                 d = {}
             infos[i] = d

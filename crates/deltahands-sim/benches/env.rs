@@ -5,7 +5,7 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use deltahands_core::preset_hand;
 use deltahands_sim::batch::BatchEnv;
-use deltahands_sim::tasks::cube::CubeConfig;
+use deltahands_sim::tasks::cube::{CubeConfig, CubeEnv};
 use rand::{Rng, SeedableRng};
 
 fn env(c: &mut Criterion) {
@@ -16,7 +16,8 @@ fn env(c: &mut Criterion) {
     g.sample_size(20);
     for &(n, threads) in &[(1usize, 1usize), (64, 1), (64, cores)] {
         let mut b =
-            BatchEnv::new(CubeConfig::new(preset_hand("paper-9").unwrap()), n, threads).unwrap();
+            BatchEnv::<CubeEnv>::new(CubeConfig::new(preset_hand("paper-9").unwrap()), n, threads)
+                .unwrap();
         b.reset(Some(0));
         let mut rng = rand_pcg::Pcg64::seed_from_u64(0);
         let actions: Vec<Vec<f32>> = (0..64)

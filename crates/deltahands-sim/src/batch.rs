@@ -10,40 +10,40 @@ use std::sync::Arc;
 use deltahands_core::{Error, Result};
 use rayon::prelude::*;
 
-use crate::tasks::cube::{CubeConfig, CubeEnv, StepInfo, StepOut};
+use crate::tasks::{StepOut, Task};
 
 /// Results of one batched step; flat, row-major per env.
 #[derive(Debug, Clone, Default)]
-pub struct BatchStep {
+pub struct BatchStep<I> {
     pub obs: Vec<f32>,
     pub reward: Vec<f32>,
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
-    pub info: Vec<StepInfo>,
+    pub info: Vec<I>,
     /// Terminal observation of each env whose episode ended this step (zeros elsewhere).
     pub final_obs: Vec<f32>,
     /// Info of the terminal step of each env whose episode ended (default elsewhere).
-    pub final_info: Vec<StepInfo>,
+    pub final_info: Vec<I>,
 }
 
 /// One env with the buffers its step writes into, so that parallel steps share nothing.
-struct Slot {
-    env: CubeEnv,
+struct Slot<E: Task> {
+    env: E,
     obs: Vec<f32>,
     fin: Vec<f32>,
-    out: StepOut,
+    out: StepOut<E::Info>,
 }
 
-pub struct BatchEnv {
-    slots: Vec<Slot>,
+pub struct BatchEnv<E: Task> {
+    slots: Vec<Slot<E>>,
     threads: usize,
     pool: Option<(u32, rayon::ThreadPool)>,
     obs_dim: usize,
     act_dim: usize,
 }
 
-impl BatchEnv {
-    pub fn new(cfg: CubeConfig, num_envs: usize, threads: usize) -> Result<BatchEnv> {
+impl<E: Task> BatchEnv<E> {
+    pub fn new(cfg: E::Config, num_envs: usize, threads: usize) -> Result<BatchEnv<E>> {
         if num_envs == 0 {
             return Err(Error::argument("num_envs", "must be >= 1, got 0"));
         }
@@ -52,7 +52,7 @@ impl BatchEnv {
         }
         let cfg = Arc::new(cfg);
         let envs = (0..num_envs)
-            .map(|_| CubeEnv::new(cfg.clone()))
+            .map(|_| E::new(cfg.clone()))
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
         let act_dim = envs[0].action_dim();
@@ -86,16 +86,16 @@ impl BatchEnv {
     pub fn threads(&self) -> usize {
         self.threads
     }
-    pub fn env(&self, i: usize) -> &CubeEnv {
+    pub fn env(&self, i: usize) -> &E {
         &self.slots[i].env
     }
-    pub fn env_mut(&mut self, i: usize) -> &mut CubeEnv {
+    pub fn env_mut(&mut self, i: usize) -> &mut E {
         &mut self.slots[i].env
     }
 
     fn run<F>(&mut self, f: F)
     where
-        F: Fn(usize, &mut Slot) + Sync + Send,
+        F: Fn(usize, &mut Slot<E>) + Sync + Send,
     {
         if self.threads == 1 || self.slots.len() == 1 {
             for (i, s) in self.slots.iter_mut().enumerate() {
@@ -135,7 +135,7 @@ impl BatchEnv {
 
     /// Step every env with its row of `actions` (validated by the caller), resetting the
     /// envs whose episode ended in the same step.
-    pub fn step(&mut self, actions: &[f32]) -> BatchStep {
+    pub fn step(&mut self, actions: &[f32]) -> BatchStep<E::Info> {
         let n = self.slots.len();
         let (d, a) = (self.obs_dim, self.act_dim);
         self.run(|i, s| {
@@ -152,7 +152,7 @@ impl BatchEnv {
             truncated: Vec::with_capacity(n),
             info: Vec::with_capacity(n),
             final_obs: vec![0.0; n * d],
-            final_info: vec![StepInfo::default(); n],
+            final_info: vec![E::Info::default(); n],
         };
         for (i, s) in self.slots.iter().enumerate() {
             let out = s.out;
@@ -163,7 +163,7 @@ impl BatchEnv {
             if out.terminated || out.truncated {
                 b.final_obs[i * d..(i + 1) * d].copy_from_slice(&s.fin);
                 b.final_info[i] = out.info;
-                b.info.push(StepInfo::default());
+                b.info.push(E::Info::default());
             } else {
                 b.info.push(out.info);
             }
@@ -172,24 +172,55 @@ impl BatchEnv {
     }
 }
 
-/// Physics-only ceiling of the cube schedule: `num_worlds` pinched-cube worlds (the
-/// paper-9 hand holding a cube, as in the `cube` criterion bench) stepped `control_steps`
-/// times `steps_per_control` physics steps on `threads` threads, with no task logic.
-/// Returns equivalent env steps per second.
+/// The scenes whose physics-only ceiling can be measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CeilingScene {
+    /// The hand pinching a cube lifted off the table (as the `cube` criterion bench).
+    Cube,
+    /// The hand pinching the cap on its thread (the cap task's grasp).
+    Cap,
+}
+
+/// One world of `scene` in its held state, ready to be stepped.
+pub fn ceiling_world(hand: &deltahands_core::Hand, scene: CeilingScene) -> Result<crate::World> {
+    use crate::scenes::{cube_world, pinch_and_lift, CubeSpec};
+    Ok(match scene {
+        CeilingScene::Cube => {
+            let mut w = cube_world(hand.clone(), CubeSpec::default(), Default::default())?;
+            pinch_and_lift(&mut w, CubeSpec::default(), 0.01);
+            w
+        }
+        CeilingScene::Cap => {
+            use crate::grasp::{actuators_for_tips, grasp_height, palm_down_at, ring};
+            use crate::scenes::{cap_on_bottle, CapSpec, SQUEEZE};
+            use crate::thread::ThreadSpec;
+            let cap = CapSpec::default();
+            let scene = cap_on_bottle(cap, ThreadSpec::new(0, 1, [0.0; 3], [0.0; 3]));
+            let mut w = crate::World::new(hand.clone(), &scene, Default::default())?;
+            w.place_palm(palm_down_at(hand, [0.0, 0.0], cap.cap_centre_z()));
+            let r = hand.spec().tip.radius;
+            let z = grasp_height(hand);
+            let pinch = actuators_for_tips(hand, &ring(hand, cap.radius + r - SQUEEZE, z));
+            w.set_actuator_targets(&pinch);
+            w.steps((0.8 / w.params().schedule.dt) as usize);
+            w
+        }
+    })
+}
+
+/// Physics-only ceiling of a task's schedule: `num_worlds` worlds of `scene` in their
+/// held state stepped `control_steps` times `steps_per_control` physics steps on
+/// `threads` threads, with no task logic. Returns equivalent env steps per second.
 pub fn physics_ceiling(
     hand: deltahands_core::Hand,
+    scene: CeilingScene,
     num_worlds: usize,
     threads: usize,
     steps_per_control: usize,
     control_steps: usize,
 ) -> Result<f64> {
-    use crate::scenes::{cube_world, pinch_and_lift, CubeSpec};
     let mut worlds = (0..num_worlds)
-        .map(|_| {
-            let mut w = cube_world(hand.clone(), CubeSpec::default(), Default::default())?;
-            pinch_and_lift(&mut w, CubeSpec::default(), 0.01);
-            Ok(w)
-        })
+        .map(|_| ceiling_world(&hand, scene))
         .collect::<Result<Vec<_>>>()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))

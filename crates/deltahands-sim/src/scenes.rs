@@ -163,8 +163,9 @@ pub fn cap_on_bottle(cap: CapSpec, thread: ThreadSpec) -> SceneSpec {
     thread.bottle = BOTTLE;
     thread.bottle_anchor = [0.0, 0.0, seat - hb];
     thread.cap_anchor = [0.0, 0.0, -0.5 * cap.height];
-    thread.skirt = (cap.bottle_height + cap.neck_height - seat - thread.lift_at(thread.release_angle()))
-        .max(0.0005);
+    thread.skirt =
+        (cap.bottle_height + cap.neck_height - seat - thread.lift_at(thread.release_angle()))
+            .max(0.0005);
     SceneSpec {
         table: Some(TableSpec {
             height: 0.0,

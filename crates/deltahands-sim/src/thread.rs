@@ -8,11 +8,13 @@
 //!   from an axial load (`F p / 2 pi`, under 2 mN m for 2 N at 4 mm) is dropped, which
 //!   makes the thread self-locking, as real bottle threads are, and keeps pressing
 //!   fingers from adding thread friction.
-//! - **Friction.** A velocity motor on the free rotation with target 0 and a large
-//!   damping, its torque capped at the friction torque: rapier solves it implicitly, so
-//!   the cap sticks exactly (no creep, no spin-up from solver noise) until the applied
-//!   torque exceeds the cap. The cap is the static torque while the cap is at rest
-//!   (`|omega| < slip_speed`) and the kinetic torque while it slides: stick-slip.
+//! - **Friction.** While the cap is at rest its rotation is locked where it stuck, and
+//!   the lock's torque (rapier's joint impulse) is read after each step: when it exceeds
+//!   the static friction torque the cap breaks away (one 10 ms step late). While it
+//!   slides, a velocity motor toward zero relative speed with a large damping, capped at
+//!   the kinetic friction torque, brakes it; below `slip_speed` it sticks again. So the
+//!   cap does not creep or spin up from solver noise, turns only above the static
+//!   friction, and slides against the smaller kinetic one: stick-slip.
 //!   A viscous torque `viscous * omega` (body angular damping) is added.
 //! - **Seat.** At angle 0 the cap is screwed home: an angular joint limit stops it from
 //!   turning closed past the seat.
@@ -152,6 +154,12 @@ pub struct ThreadState {
     pub speed: f64,
     /// Whether the friction was kinetic during the last step.
     pub sliding: bool,
+    /// Twist at which the cap last stuck, rad (the static friction's spring anchor).
+    pub stick_twist: f64,
+    /// Set at the start: the first step sticks where the cap is.
+    pub phase_started: bool,
+    /// Torque the static lock carried in the last step, N m (0 while sliding).
+    pub torque: f64,
 }
 
 impl ThreadState {
@@ -163,6 +171,9 @@ impl ThreadState {
             last_twist: 0.0,
             speed: 0.0,
             sliding: false,
+            stick_twist: 0.0,
+            phase_started: true,
+            torque: 0.0,
         }
     }
 }

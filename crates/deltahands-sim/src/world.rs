@@ -152,9 +152,8 @@ pub struct World {
     finger_isos: Vec<Isometry3<f64>>,
 }
 
-/// Damping of the thread's friction motor, N m s/rad. Below its torque cap the motor is a
-/// damper, so a torque `tau` creeps at `tau / damping`: 1e4 keeps the creep under 3e-6 rad/s
-/// at the largest friction (25 mN m), and rapier solves it implicitly (stable at any value).
+/// Damping of the sliding thread's friction motor, N m s/rad: large, so that the motor
+/// runs at its torque cap (the kinetic friction) at any speed above the slip speed.
 const THREAD_MOTOR_DAMPING: f32 = 1.0e4;
 
 const GROUP_HAND: Group = Group::GROUP_1;
@@ -865,6 +864,21 @@ impl World {
         c.set_friction(friction as f32);
     }
 
+    /// Change an object's mass (kg) and friction coefficient (per-episode randomisation).
+    pub fn set_object_material(&mut self, i: usize, mass: f64, friction: f64) {
+        let c = &mut self.s.colliders[self.h.object_colliders[i]];
+        let old = c.mass() as f64;
+        c.set_mass(mass as f32);
+        c.set_friction(friction as f32);
+        // A threaded cap's viscous torque is its angular damping times its inertia, which
+        // scales with the mass: keep the torque.
+        if self.s.thread.is_some_and(|t| t.spec.cap == i) && old > 0.0 {
+            let b = &mut self.s.bodies[self.h.objects[i]];
+            let d = b.angular_damping() as f64 * old / mass;
+            b.set_angular_damping(d as f32);
+        }
+    }
+
     /// Set the actuators (measured and target) to `actuators` and put each fingertip's
     /// contact sphere at `tips[k]` (world), at rest: a grasp whose springs are already
     /// loaded (a reset that starts in a grasp without a closing motion).
@@ -937,36 +951,54 @@ impl World {
         (anchor - seat).dot(&crate::thread::axis(&bottle.rotation))
     }
 
-    /// Before a step: point the thread joint at the helix and set the friction cap.
+    /// Before a step: point the thread joint at the helix and set its friction.
     fn drive_thread(&mut self) {
         let (Some(t), Some(h)) = (&mut self.s.thread, self.h.thread) else {
             return;
         };
+        if t.phase != ThreadPhase::Engaged {
+            return;
+        }
         let spec = t.spec;
         let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
-        match t.phase {
-            ThreadPhase::Engaged => {
-                // The anchor leads by one step of the current speed, so a turning cap does
-                // not lag the helix.
-                let lift = spec.lift_at(t.angle + t.speed * self.params.schedule.dt);
-                let anchor = Vector3::from(spec.bottle_anchor) + Vector3::z() * lift;
-                joint.set_local_frame1(Pose::from_translation(convert::vec(&anchor)));
-                t.sliding = t.speed.abs() > spec.slip_speed;
-                let cap = if t.sliding {
-                    spec.kinetic_torque
-                } else {
-                    spec.static_torque
-                };
-                joint.set_motor_max_force(JointAxis::AngZ, cap as f32);
-                // The seat stop (an angular limit) is valid while the twist and the
-                // unwrapped angle agree, in the first half turn.
-                if t.angle < std::f64::consts::FRAC_PI_2 {
-                    joint.set_limits(JointAxis::AngZ, [0.0, std::f32::consts::PI]);
-                } else {
-                    joint.limit_axes.remove(JointAxesMask::ANG_Z);
-                }
+        // The anchor leads by one step of the current speed, so a turning cap does not
+        // lag the helix.
+        let lift = spec.lift_at(t.angle + t.speed * self.params.schedule.dt);
+        let anchor = convert::vec(&(Vector3::from(spec.bottle_anchor) + Vector3::z() * lift));
+        let was_sliding = t.sliding;
+        t.sliding = if was_sliding {
+            t.speed.abs() > spec.slip_speed
+        } else {
+            // Breakaway: the lock needed more than the static friction last step.
+            !t.phase_started && t.torque.abs() > spec.static_torque
+        };
+        if t.sliding {
+            // Kinetic: a damper toward zero relative speed, its torque capped.
+            joint.set_local_frame1(Pose::from_translation(anchor));
+            joint.locked_axes.remove(JointAxesMask::ANG_Z);
+            joint.set_motor(JointAxis::AngZ, 0.0, 0.0, 0.0, THREAD_MOTOR_DAMPING);
+            joint.set_motor_max_force(JointAxis::AngZ, spec.kinetic_torque as f32);
+            // The seat stop (an angular limit) is valid while the twist and the unwrapped
+            // angle agree, in the first half turn.
+            if t.angle < std::f64::consts::FRAC_PI_2 {
+                joint.set_limits(JointAxis::AngZ, [0.0, std::f32::consts::PI]);
+            } else {
+                joint.limit_axes.remove(JointAxesMask::ANG_Z);
             }
-            ThreadPhase::Released | ThreadPhase::Free => {}
+        } else {
+            // Static: the rotation locked where the cap stuck. A lock, not a capped brake:
+            // rapier applies contact friction in its position-correcting pass as well
+            // (needed for firm pinches), which a velocity motor does not resist, so a
+            // pinched cap would creep. The lock's torque decides the breakaway.
+            if was_sliding || t.phase_started {
+                t.stick_twist = t.last_twist;
+            }
+            t.phase_started = false;
+            let rot = Rotation::from_rotation_z(t.stick_twist as f32);
+            joint.set_local_frame1(Pose::from_parts(anchor, rot));
+            joint.locked_axes.insert(JointAxesMask::ANG_Z);
+            joint.motor_axes.remove(JointAxesMask::ANG_Z);
+            joint.limit_axes.remove(JointAxesMask::ANG_Z);
         }
     }
 
@@ -984,6 +1016,15 @@ impl World {
         let qb = convert::na_quat(*bottle.rotation());
         let qc = convert::na_quat(*cap.rotation());
         let tw = twist(&qb, &qc);
+        // The lock's torque about the axis. rapier keeps the impulse of the last of its
+        // `solver_iterations` substeps, summed over that substep's two passes (solve and
+        // relax), hence the 2; a test checks the reading against a known torque.
+        t.torque = if t.phase == ThreadPhase::Engaged && !t.sliding {
+            let j = self.s.joints.get(h).expect("thread joint");
+            j.impulses[5] as f64 * self.integration.num_solver_iterations as f64 / (2.0 * dt)
+        } else {
+            0.0
+        };
         let d = wrap(tw - t.last_twist);
         t.last_twist = tw;
         t.angle += d;

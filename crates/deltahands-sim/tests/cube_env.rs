@@ -1,12 +1,13 @@
 use deltahands_core::preset_hand;
 use deltahands_sim::batch::BatchEnv;
 use deltahands_sim::tasks::cube::{CubeConfig, CubeEnv};
+use deltahands_sim::tasks::Task;
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 
 fn rollout(threads: usize, seed: u64) -> Vec<u32> {
     let cfg = CubeConfig::new(preset_hand("paper-9").unwrap());
-    let mut b = BatchEnv::new(cfg, 4, threads).unwrap();
+    let mut b = BatchEnv::<CubeEnv>::new(cfg, 4, threads).unwrap();
     let mut trace: Vec<u32> = b.reset(Some(seed)).iter().map(|v| v.to_bits()).collect();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     for _ in 0..150 {

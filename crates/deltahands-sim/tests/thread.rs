@@ -34,12 +34,21 @@ fn run_torque(w: &mut World, torque: f64, seconds: f64) {
 
 #[test]
 fn cap_does_not_turn_without_contact() {
-    for (s, k) in [(0.005, 0.003), (0.015, 0.010), (0.025, 0.020), (0.005, 0.005)] {
+    for (s, k) in [
+        (0.005, 0.003),
+        (0.015, 0.010),
+        (0.025, 0.020),
+        (0.005, 0.005),
+    ] {
         let mut w = cap_world(s, k);
         w.steps(1000); // 10 s
         let t = w.thread().unwrap();
         assert!(w.physics_error().is_none());
-        assert!(t.angle.abs() < 1e-4, "static {s}: cap turned {} rad", t.angle);
+        assert!(
+            t.angle.abs() < 1e-4,
+            "static {s}: cap turned {} rad",
+            t.angle
+        );
         assert!(w.thread_lift().abs() < 2e-4, "lift {}", w.thread_lift());
         let (v, om) = w.object_velocity(CAP);
         assert!(v.norm() < 1e-3 && om.norm() < 1e-2, "{v:?} {om:?}");
@@ -52,11 +61,17 @@ fn torque_above_static_friction_turns_and_below_does_not() {
         let mut w = cap_world(s, 0.7 * s);
         run_torque(&mut w, 0.8 * s, 2.0);
         let below = w.thread().unwrap().angle;
-        assert!(below.abs() < 1e-3, "static {s}: 80% torque turned {below} rad");
+        assert!(
+            below.abs() < 1e-3,
+            "static {s}: 80% torque turned {below} rad"
+        );
         let mut w = cap_world(s, 0.7 * s);
         run_torque(&mut w, 1.2 * s, 0.5);
         let above = w.thread().unwrap().angle;
-        assert!(above > 0.5, "static {s}: 120% torque turned only {above} rad");
+        assert!(
+            above > 0.5,
+            "static {s}: 120% torque turned only {above} rad"
+        );
         // Closing torque meets the seat.
         let mut w = cap_world(s, 0.7 * s);
         run_torque(&mut w, -5.0 * s, 1.0);
@@ -123,6 +138,35 @@ fn one_turn_lifts_one_pitch_and_the_cap_comes_free() {
     let spec = CapSpec::default();
     let bottom = p.z - 0.5 * spec.height;
     let neck_top = spec.bottle_height + spec.neck_height;
-    assert!((bottom - neck_top).abs() < 5e-4, "cap bottom at {bottom} m, neck top {neck_top} m");
+    assert!(
+        (bottom - neck_top).abs() < 5e-4,
+        "cap bottom at {bottom} m, neck top {neck_top} m"
+    );
     assert!(p.xy().norm() < 0.01, "cap slid off to {p:?}");
+}
+
+#[test]
+fn lock_reads_the_torque_it_holds() {
+    // The breakaway uses the static lock's torque: it must read what is applied.
+    for it in [1usize, 4, 8] {
+        let mut t = ThreadSpec::new(0, 1, [0.0; 3], [0.0; 3]);
+        t.static_torque = 0.05;
+        t.kinetic_torque = 0.04;
+        let h = hand();
+        let mut pp = PhysicsParams::default();
+        pp.schedule.solver_iterations = it;
+        let mut w = World::new(h.clone(), &cap_on_bottle(CapSpec::default(), t), pp).unwrap();
+        w.place_palm(palm_down_at(&h, [0.0, 0.0], 0.3));
+        for tau in [0.004, -0.01, 0.03] {
+            for _ in 0..3 {
+                w.push_object(CAP, Vector3::zeros(), Vector3::z() * tau);
+                w.step();
+            }
+            let read = w.thread().unwrap().torque;
+            assert!(
+                (read.abs() - tau.abs()).abs() < 0.02 * tau.abs(),
+                "{it} iterations: applied {tau}, lock read {read}"
+            );
+        }
+    }
 }

@@ -87,6 +87,7 @@ fn bad_scene_input_names_the_field() {
                 0.5,
             ),
         ],
+        thread: None,
     };
     let fields = field_errors(scene, PhysicsParams::default());
     for f in [
@@ -126,6 +127,7 @@ fn bad_scene_input_names_the_field() {
             0.03,
             0.5,
         )],
+        thread: None,
     };
     assert!(World::new(
         preset_hand("paper-9").unwrap(),
@@ -171,6 +173,7 @@ fn every_shape_builds_and_falls_onto_the_table() {
                 fixed: false,
                 kinematic: false,
             }],
+            thread: None,
         };
         let mut w = World::new(
             preset_hand("paper-9").unwrap(),

@@ -2,15 +2,25 @@
 
 import gymnasium as gym
 
-ENV_IDS = ["DeltaHands/CubeReposition-v0"]
+from .. import _native
+
+ENV_IDS = ["DeltaHands/CubeReposition-v0", "DeltaHands/CapTwist-v0"]
+# id: (module, single env, vector env, default time limit in env steps). The single env's
+# time limit is Gymnasium's TimeLimit wrapper (this default or make's max_episode_steps=);
+# make_vec passes it to the vector env, which truncates in Rust.
+_CLASSES = {
+    "DeltaHands/CubeReposition-v0": ("cube", "CubeRepositionEnv", "CubeRepositionVectorEnv", 100),
+    "DeltaHands/CapTwist-v0": ("cap", "CapTwistEnv", "CapTwistVectorEnv", _native.cap_time_limit(0.5, False)),
+}
 
 
 def register_envs():
-    if "DeltaHands/CubeReposition-v0" not in gym.registry:
-        gym.register(
-            id="DeltaHands/CubeReposition-v0",
-            entry_point="deltahands.envs.cube:CubeRepositionEnv",
-            vector_entry_point="deltahands.envs.cube:CubeRepositionVectorEnv",
-            # The time limit is the task's own (max_episode_steps=), reported as truncation.
-            disable_env_checker=False,
-        )
+    for env_id, (module, single, vector, limit) in _CLASSES.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point=f"deltahands.envs.{module}:{single}",
+                vector_entry_point=f"deltahands.envs.{module}:{vector}",
+                max_episode_steps=limit,
+                disable_env_checker=False,
+            )

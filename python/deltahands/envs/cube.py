@@ -2,18 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-import gymnasium as gym
-import numpy as np
-from gymnasium.vector import AutoresetMode, VectorEnv
-
 from .. import _native
-from ..errors import ArgumentError
-from ._common import as_actions, check_num_envs, check_num_threads, check_render_mode, reject_unknown, resolve_hand
-
-OPTIONS = ("hand", "control", "action_mode", "wrist", "privileged", "start", "max_episode_steps", "num_threads", "render_mode")
-INFO_KEYS = ("is_success", "physics_error", "dropped", "goal_distance", "yaw_error")
+from ._base import DeltaHandsEnv, DeltaHandsVectorEnv, check_control, check_int
+from ._common import resolve_hand
 
 DOC = """
     ## Description
@@ -72,7 +63,9 @@ DOC = """
     0.1 rad and have been for at least 5 consecutive steps; the episode goes on (an episode
     counts as a success when it is true at its last step, as in Gymnasium-Robotics' hand
     tasks). Terminated on a drop (the cube 15 mm below its start or 30 mm away sideways,
-    `info["dropped"]`); truncated at `max_episode_steps` (100, 5 s). A physics
+    `info["dropped"]`); truncated at the time limit, 100 steps (5 s) unless `max_episode_steps`
+    says otherwise (with `gymnasium.make` it is Gymnasium's `TimeLimit` wrapper; with `make_vec`
+    the Rust batch truncates). A physics
     error (non-finite state, a body escaping) truncates the episode with zero reward and
     `info["physics_error"]`; its final observation has non-finite values set to 0.
 
@@ -89,175 +82,32 @@ DOC = """
 """
 
 
-def _native_batch(num_envs, hand, control, action_mode, wrist, privileged, start, max_episode_steps, num_threads):
+def _make_batch(num_envs, num_threads, hand, control, action_mode, wrist, privileged, start, max_episode_steps):
     spec = resolve_hand(hand)
-    if not isinstance(control, str):
-        raise ArgumentError(f"argument `control`: expected a string, got {control!r}")
-    if not isinstance(max_episode_steps, (int, np.integer)) or isinstance(max_episode_steps, bool) or max_episode_steps < 1:
-        raise ArgumentError(f"argument `max_episode_steps`: expected an integer >= 1, got {max_episode_steps!r}")
-    batch = _native.CubeBatch(
+    batch = _native.cube_batch(
         spec,
         num_envs,
         num_threads,
-        control=control,
+        control=check_control(control),
         action_mode=action_mode,
         wrist=bool(wrist),
         privileged=bool(privileged),
         start=start,
-        max_episode_steps=int(max_episode_steps),
+        max_episode_steps=100 if max_episode_steps is None else check_int("max_episode_steps", max_episode_steps),
     )
     return spec, batch
 
 
-class _Renders:
-    """`render()` through the software renderer, created on first use."""
-
-    _renderer = None
-
-    def _frame(self, i: int) -> np.ndarray:
-        if self._renderer is None:
-            from ..render import Renderer
-
-            self._renderer = Renderer()
-        return self._renderer.render(self._batch.render_state(i))
+DEFAULTS = dict(hand="paper-9", control="actuators", action_mode="absolute", wrist=False, privileged=True, start="hand", max_episode_steps=None)
 
 
-class CubeRepositionEnv(_Renders, gym.Env):
+class CubeRepositionEnv(DeltaHandsEnv):
     __doc__ = "In-hand cube repositioning, one world (the batch with one env)." + DOC
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
-
-    def __init__(
-        self,
-        hand="paper-9",
-        control="actuators",
-        action_mode="absolute",
-        wrist=False,
-        privileged=True,
-        start="hand",
-        max_episode_steps=100,
-        num_threads=None,
-        render_mode=None,
-        **kwargs,
-    ):
-        reject_unknown(kwargs, OPTIONS)
-        self.render_mode = check_render_mode(render_mode)
-        threads = check_num_threads(num_threads, 1)
-        self.hand, self._batch = _native_batch(1, hand, control, action_mode, wrist, privileged, start, max_episode_steps, threads)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (self._batch.act_dim,), np.float32)
-        self.observation_layout = self._batch.observation_layout
-        self._kwargs = dict(hand=self.hand, control=control, action_mode=action_mode, wrist=wrist, privileged=privileged, start=start, max_episode_steps=max_episode_steps)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        # The batch resets an ended episode in the step that ends it (same-step
-        # autoreset); an unseeded reset right after returns that episode's first
-        # observation instead of drawing another one.
-        pending, self._pending = getattr(self, "_pending", None), None
-        if seed is None and pending is not None:
-            return pending, {}
-        if seed is None and not getattr(self, "_seeded", False):
-            seed = int(self.np_random.integers(2**63))
-        self._seeded = True
-        obs = self._batch.reset(seed)
-        return obs[0], {}
-
-    def step(self, action):
-        a = as_actions(action, self.action_space.shape)[None, :]
-        obs, rew, term, trunc, _final_obs, info, final_info = self._batch.step(a)
-        done = bool(term[0] or trunc[0])
-        src = final_info if done else info
-        out = {k: src[k][0].item() for k in INFO_KEYS}
-        self._pending = obs[0] if done else None
-        o = _final_obs[0] if done else obs[0]
-        return o, float(rew[0]), bool(term[0]), bool(trunc[0]), out
-
-    def task_state(self):
-        """Goal position (m), goal yaw (rad), cube half edge (m) and palm position (m)."""
-        return self._batch.task_state(0)
-
-    def render(self):
-        """With `render_mode="rgb_array"`: a 480 x 480 RGB image of the scene."""
-        if self.render_mode != "rgb_array":
-            return None
-        return self._frame(0)
+    DEFAULTS = DEFAULTS
+    make_batch = staticmethod(_make_batch)
 
 
-class CubeRepositionVectorEnv(_Renders, VectorEnv):
+class CubeRepositionVectorEnv(DeltaHandsVectorEnv):
     __doc__ = "In-hand cube repositioning, many worlds stepped in parallel in Rust." + DOC
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.SAME_STEP}
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        hand="paper-9",
-        control="actuators",
-        action_mode="absolute",
-        wrist=False,
-        privileged=True,
-        start="hand",
-        max_episode_steps=100,
-        num_threads=None,
-        render_mode=None,
-        **kwargs,
-    ):
-        reject_unknown(kwargs, OPTIONS + ("num_envs",))
-        self.num_envs = check_num_envs(num_envs)
-        self.render_mode = check_render_mode(render_mode)
-        threads = check_num_threads(num_threads, self.num_envs)
-        self.hand, self._batch = _native_batch(self.num_envs, hand, control, action_mode, wrist, privileged, start, max_episode_steps, threads)
-        self.num_threads = threads
-        self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
-        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (self._batch.act_dim,), np.float32)
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
-        self.observation_layout = self._batch.observation_layout
-        self._seeded = False
-
-    def reset(self, *, seed=None, options=None) -> tuple[np.ndarray, dict[str, Any]]:
-        if isinstance(seed, (list, tuple)):
-            raise ArgumentError("argument `seed`: pass one integer; env i is seeded seed + i")
-        super().reset(seed=seed)
-        if seed is None and not self._seeded:
-            seed = int(self.np_random.integers(2**63))
-        self._seeded = True
-        return self._batch.reset(seed), {}
-
-    def step(self, actions):
-        a = as_actions(actions, self.action_space.shape)
-        obs, rew, term, trunc, final_obs, info, final_info = self._batch.step(a)
-        done = term | trunc
-        infos: dict[str, Any] = {}
-        live = ~done
-        if live.any():
-            for k in INFO_KEYS:
-                infos[k] = np.where(live, info[k], np.zeros_like(info[k]))
-                infos[f"_{k}"] = live.copy()
-        if done.any():
-            fo = np.full(self.num_envs, None, dtype=object)
-            for i in np.flatnonzero(done):
-                fo[i] = final_obs[i]
-            infos["final_obs"] = fo
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = {}
-            for k in INFO_KEYS:
-                infos["final_info"][k] = np.where(done, final_info[k], np.zeros_like(final_info[k]))
-                infos["final_info"][f"_{k}"] = done.copy()
-            infos["_final_info"] = done.copy()
-        return obs, rew.astype(np.float64), term, trunc, infos
-
-    def task_state(self, i: int):
-        """Goal position (m), goal yaw (rad), cube half edge (m) and palm position (m) of env i."""
-        return self._batch.task_state(i)
-
-    def render(self):
-        """With `render_mode="rgb_array"`: a tuple of 480 x 480 RGB images, one per env."""
-        if self.render_mode != "rgb_array":
-            return None
-        return tuple(self._frame(i) for i in range(self.num_envs))
-
-    def inject_fault(self, i: int):
-        """Make env i's next step fail (for tests of physics-error handling)."""
-        self._batch.inject_fault(i)
+    DEFAULTS = DEFAULTS
+    make_batch = staticmethod(_make_batch)

@@ -8,9 +8,11 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
-use crate::control::{ActionMap, ActionMode, Control, DELTA_SCALE, WRIST_SPEED, WRIST_YAW_RATE};
+use crate::control::{ActionMode, Control};
 use crate::grasp::{actuators_for_tips, grasp_height, ring};
 use crate::scenes::{cube_on_table, CubeSpec, SQUEEZE};
+use crate::tasks::driver::{scrub, yaw_of, Driver};
+use crate::tasks::{StepOut, Task, TaskInfo};
 use crate::world::{rpy_rotation, PhysicsParams, Snapshot, World};
 
 /// Where an episode starts.
@@ -164,20 +166,11 @@ impl CubeConfig {
 
 /// Named slices of the observation vector, in order: (name, size, privileged).
 pub fn observation_layout(cfg: &CubeConfig) -> Vec<(&'static str, usize, bool)> {
-    let m = cfg.hand.num_actuators();
-    let n = cfg.hand.num_fingers();
-    let mut v = vec![
-        ("actuator_positions", m, false),
-        ("actuator_targets", m, false),
-    ];
-    if cfg.wrist {
-        v.push(("palm_pose", 5, false));
-    }
+    let mut v = Driver::hand_layout(&cfg.hand, cfg.wrist);
     v.push(("goal", 5, false));
     if cfg.privileged {
+        v.extend(Driver::tips_layout(&cfg.hand));
         v.extend([
-            ("fingertip_positions", 3 * n, true),
-            ("fingertip_forces", 3 * n, true),
             ("cube_pose", 7, true),
             ("cube_velocity", 6, true),
             ("goal_error", 4, true),
@@ -198,23 +191,27 @@ pub struct StepInfo {
     pub yaw_error: f64,
 }
 
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepOut {
-    pub reward: f64,
-    pub terminated: bool,
-    pub truncated: bool,
-    pub info: StepInfo,
+impl TaskInfo for StepInfo {
+    const FLAGS: &'static [&'static str] = &["is_success", "physics_error", "dropped"];
+    const VALUES: &'static [&'static str] = &["goal_distance", "yaw_error"];
+    fn flag(&self, k: usize) -> bool {
+        [self.is_success, self.physics_error, self.dropped][k]
+    }
+    fn value(&self, k: usize) -> f64 {
+        [self.goal_distance, self.yaw_error][k]
+    }
+    fn set_physics_error(&mut self) {
+        self.physics_error = true;
+    }
 }
 
 /// One cube world with its task state. The batch env is a vector of these.
 pub struct CubeEnv {
     cfg: std::sync::Arc<CubeConfig>,
-    map: ActionMap,
+    driver: Driver,
     world: World,
     base: Snapshot,
     rng: Pcg64,
-    target: Vec<f64>,
-    act_buf: Vec<f64>,
     goal_pos: Vector3<f64>,
     goal_yaw: f64,
     start_pos: Vector3<f64>,
@@ -222,14 +219,7 @@ pub struct CubeEnv {
     steps: usize,
     held: usize,
     palm_home: Isometry3<f64>,
-    wrist_pose: Isometry3<f64>,
     obs_dim: usize,
-    fault_next_step: bool,
-}
-
-fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
-    let x = q * Vector3::x();
-    x.y.atan2(x.x)
 }
 
 /// Wrap an angle to the cube's quarter-turn symmetry, in [-pi/4, pi/4).
@@ -238,10 +228,13 @@ fn wrap_quarter(a: f64) -> f64 {
     (a + 0.5 * q).rem_euclid(q) - 0.5 * q
 }
 
-impl CubeEnv {
-    pub fn new(cfg: std::sync::Arc<CubeConfig>) -> Result<CubeEnv> {
+impl Task for CubeEnv {
+    type Config = CubeConfig;
+    type Info = StepInfo;
+
+    fn new(cfg: std::sync::Arc<CubeConfig>) -> Result<CubeEnv> {
         cfg.check()?;
-        let map = ActionMap::new(&cfg.hand, cfg.control.clone(), cfg.action_mode, cfg.wrist)?;
+        let driver = Driver::new(&cfg.hand, cfg.control.clone(), cfg.action_mode, cfg.wrist)?;
         let half = 0.25 * (cfg.size[0] + cfg.size[1]);
         let scene = cube_on_table(CubeSpec {
             size: 2.0 * half,
@@ -257,14 +250,11 @@ impl CubeEnv {
         world.place_palm(palm_home);
         let base = world.snapshot();
         let obs_dim = observation_layout(&cfg).iter().map(|t| t.1).sum();
-        let m = cfg.hand.num_actuators();
         Ok(CubeEnv {
-            map,
+            driver,
             world,
             base,
             rng: Pcg64::seed_from_u64(0),
-            target: vec![0.0; 0],
-            act_buf: vec![0.0; m],
             goal_pos: Vector3::zeros(),
             goal_yaw: 0.0,
             start_pos: Vector3::zeros(),
@@ -272,39 +262,47 @@ impl CubeEnv {
             steps: 0,
             held: 0,
             palm_home,
-            wrist_pose: palm_home,
             obs_dim,
-            fault_next_step: false,
             cfg,
         })
     }
 
-    pub fn obs_dim(&self) -> usize {
+    fn obs_dim(&self) -> usize {
         self.obs_dim
     }
-    pub fn action_dim(&self) -> usize {
-        self.map.dim()
+    fn action_dim(&self) -> usize {
+        self.driver.dim()
     }
+    fn world(&self) -> &World {
+        &self.world
+    }
+
+    fn seed(&mut self, seed: u64) {
+        self.rng = Pcg64::seed_from_u64(seed);
+    }
+
+    fn inject_fault(&mut self) {
+        self.driver.inject_fault();
+    }
+
+    fn reset(&mut self, obs: &mut [f32]) {
+        self.reset_episode(obs)
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> StepOut<StepInfo> {
+        self.step_episode(action, obs)
+    }
+}
+
+impl CubeEnv {
     pub fn config(&self) -> &CubeConfig {
         &self.cfg
-    }
-    pub fn world(&self) -> &World {
-        &self.world
     }
     pub fn goal(&self) -> (Vector3<f64>, f64) {
         (self.goal_pos, self.goal_yaw)
     }
     pub fn cube_half(&self) -> f64 {
         self.cube_half
-    }
-
-    pub fn seed(&mut self, seed: u64) {
-        self.rng = Pcg64::seed_from_u64(seed);
-    }
-
-    /// The next physics step fails (tests of error handling).
-    pub fn inject_fault(&mut self) {
-        self.fault_next_step = true;
     }
 
     fn tip_targets_world(&self, rho: f64) -> Vec<Vector3<f64>> {
@@ -315,7 +313,7 @@ impl CubeEnv {
             .collect()
     }
 
-    pub fn reset(&mut self, obs: &mut [f32]) {
+    fn reset_episode(&mut self, obs: &mut [f32]) {
         let cfg = self.cfg.clone();
         self.world.restore(&self.base);
         let size = self.rng.random_range(cfg.size[0]..=cfg.size[1]);
@@ -339,8 +337,7 @@ impl CubeEnv {
             Translation3::from(Vector3::new(0.0, 0.0, centre_z) + jitter_xy),
             UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
         );
-        self.world.place_palm(self.palm_home);
-        self.wrist_pose = self.palm_home;
+        self.driver.place_palm(&mut self.world, self.palm_home);
         match cfg.start {
             Start::Hand => {
                 self.world.place_object(0, cube);
@@ -378,8 +375,7 @@ impl CubeEnv {
                 break;
             }
         }
-        let a = self.world.actuator_positions();
-        self.target = self.map.target_from_actuators(&cfg.hand, &a);
+        self.driver.start(&self.world);
         self.steps = 0;
         self.held = 0;
         self.write_obs(obs);
@@ -392,55 +388,18 @@ impl CubeEnv {
         (e, yaw)
     }
 
-    /// Apply one action (already validated: `action_dim` finite values in [-1, 1]).
-    pub fn step(&mut self, action: &[f32], obs: &mut [f32]) -> StepOut {
+    fn step_episode(&mut self, action: &[f32], obs: &mut [f32]) -> StepOut<StepInfo> {
         let cfg = self.cfg.clone();
-        let hd = self.map.hand_dim();
-        for (i, t) in self.target.iter_mut().enumerate() {
-            let a = action[i] as f64;
-            *t = match cfg.action_mode {
-                ActionMode::Absolute => a,
-                ActionMode::Delta => (*t + DELTA_SCALE * a).clamp(-1.0, 1.0),
-            };
-        }
-        self.map
-            .actuators(&cfg.hand, &self.target, &mut self.act_buf);
-        self.world.set_actuator_targets(&self.act_buf);
-        if cfg.wrist {
-            let v = Vector3::new(
-                action[hd] as f64,
-                action[hd + 1] as f64,
-                action[hd + 2] as f64,
-            ) * WRIST_SPEED
-                * cfg.control_dt;
-            let yaw = action[hd + 3] as f64 * WRIST_YAW_RATE * cfg.control_dt;
-            let p = self.wrist_pose;
-            // Keep the wrist within 5 cm of home so the hand cannot wander off the table.
-            let mut t = p.translation.vector + v;
-            let home = self.palm_home.translation.vector;
-            for i in 0..3 {
-                t[i] = t[i].clamp(home[i] - 0.05, home[i] + 0.05);
-            }
-            let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw) * p.rotation;
-            self.wrist_pose = Isometry3::from_parts(Translation3::from(t), rot);
-            self.world.set_palm_target(self.wrist_pose);
-        }
-        if self.fault_next_step {
-            self.fault_next_step = false;
-            self.world.inject_fault();
-        }
-        self.world.steps(cfg.physics_steps());
+        let failed = self
+            .driver
+            .step(&mut self.world, action, cfg.control_dt, cfg.physics_steps());
         self.steps += 1;
-        let mut out = StepOut::default();
-        if self.world.physics_error().is_some() {
+        let mut out = StepOut::<StepInfo>::default();
+        if failed {
             out.truncated = true;
             out.info.physics_error = true;
             self.write_obs(obs);
-            for v in obs.iter_mut() {
-                if !v.is_finite() {
-                    *v = 0.0;
-                }
-            }
+            scrub(obs);
             return out;
         }
         let (e, yaw) = self.errors();
@@ -490,38 +449,14 @@ impl CubeEnv {
             obs[i] = v as f32;
             i += 1;
         };
-        for a in w.actuator_positions() {
-            put(a);
-        }
-        for a in w.actuator_targets() {
-            put(a);
-        }
-        if self.cfg.wrist {
-            let p = w.palm_pose();
-            for v in p.translation.vector.iter() {
-                put(*v);
-            }
-            let y = yaw_of(&p.rotation);
-            put(y.cos());
-            put(y.sin());
-        }
+        self.driver.write_hand(w, &mut put);
         for v in self.goal_pos.iter() {
             put(*v);
         }
         put(self.goal_yaw.cos());
         put(self.goal_yaw.sin());
         if self.cfg.privileged {
-            let n = self.cfg.hand.num_fingers();
-            for k in 0..n {
-                for v in w.tip_position(k).iter() {
-                    put(*v);
-                }
-            }
-            for k in 0..n {
-                for v in w.tip_force(k).iter() {
-                    put(*v);
-                }
-            }
+            Driver::write_tips(w, &mut put);
             let p = w.object_pose(0);
             for v in p.translation.vector.iter() {
                 put(*v);

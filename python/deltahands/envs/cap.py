@@ -1,0 +1,140 @@
+"""``DeltaHands/CapTwist-v0``: twisting a screw cap open with a soft DeltaHand."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _native
+from ..errors import ArgumentError
+from ._base import DeltaHandsEnv, DeltaHandsVectorEnv, check_control, check_int
+from ._common import resolve_hand
+
+DOC = """
+    ## Description
+    A palm-down DeltaHand (by default the paper's 9-actuator hand) over a bottle must turn
+    its screw cap open. The cap (30 mm diameter, 15 mm tall, 4 to 8 g, friction 0.6 to 1.0)
+    sits on a thread of 4 mm pitch: turning it counter-clockwise (seen from above) lifts it
+    one pitch per turn, and after 1.5 turns the thread lets go. The thread's friction is
+    stick-slip: a static torque drawn from 5 to 25 mN m per episode (a loosened cap) and a
+    kinetic torque of 0.6 to 0.9 times that, plus a small viscous term (0.05 mN m per rad/s).
+    A finger reaches only a few tenths of a radian around the cap, so opening it takes a
+    gait: grasp, twist, release, return, regrasp. The 5-actuator hand (`paper-5`) cannot
+    twist symmetrically: each of its outer actuators drives two neighbouring fingers, so a
+    tangential motion of every finger in the same sense would need one actuator to move both
+    ways at once; it can only turn the cap with an asymmetric grasp, if at all. Physics:
+    rapier3d, 10 ms steps, 20 Hz control.
+
+    ## Action Space
+    `Box(-1, 1, (k,), float32)`, as for `DeltaHands/CubeReposition-v0`: `control` is
+    `"actuators"` (default; 12, 9 or 5 values), `"fingertips"` (3 per finger) or
+    `"synergy:<name>"` (`circle`, the paper's circular opening synergy: radius, twist, height;
+    `circle_xy` adds a centre offset; `square`), `action_mode` `"absolute"` or `"delta"`, and
+    `wrist=True` adds palm velocity and yaw rate. Finite actions outside [-1, 1] are clipped,
+    NaN or inf raise `ArgumentError`.
+
+    ## Observation Space
+    `Box(-inf, inf, (d,), float32)`, SI units, world frame (z up), terms in order
+    (`env.observation_layout` lists them with their sizes):
+    - `actuator_positions` (m, measured), `actuator_targets` (m);
+    - `palm_pose` (position m, cos and sin of yaw) when `wrist=True`;
+    - `target_turns`: the turns the level asks for (with `remove`, the thread's 1.5);
+    privileged (dropped with `privileged=False`):
+    - `fingertip_positions` (3 per finger, m), `fingertip_forces` (3 per finger, N);
+    - `cap_angle`: cos and sin of the cap's angle on the bottle and its unwrapped turns;
+      `cap_angular_velocity` (rad/s, about the bottle axis); `cap_lift` (m above its seat);
+      `cap_position` (m);
+    - `bottle_pose` (position m, quaternion w x y z) when `free_bottle=True`.
+
+    ## Rewards
+    Per step, in the style of Twisting-Lids (Lin et al. 2024): `20 * clip(dtheta, -0.05,
+    0.05)` for the opening progress `dtheta` (rad) of the step, `- 20 * g` for the mean gap `g`
+    (m) between the fingertips' and the cap's surfaces, `- 0.01 |a|^2`, and `- 0.1` times the
+    actuator travel of the step (sum over actuators of |change| / stroke, the energy term);
+    with `remove`, `+ 100 * clip(dlift, -0.002, 0.002)` for the lift (m) once the thread has let
+    go. `+ 10` on success; `- 10` if the free bottle falls. A physics error gives 0.
+
+    ## Starting State
+    The cap screwed home (angle 0) on a bottle fixed to the table (`free_bottle=True`: standing
+    free, 300 g, friction 0.6); the hand over it within 1 mm of its axis and yawed within
+    +-0.1 rad, the fingertips open 4 mm outside the cap at its mid-height. `reset` returns an
+    empty info.
+
+    ## Episode End
+    Terminated with `info["is_success"]` when the cap has turned `target_turns` (with `remove`:
+    when the thread has let go and the cap's bottom is 10 mm clear of the neck); terminated when
+    the free bottle tilts more than 0.5 rad (`info["bottle_fallen"]`). Truncated at the time
+    limit: 1.5 times what the scripted gait needs (the slowest of 100 seeds), registered as
+    246 steps (12.3 s) for the default half turn. Other levels need their own, given by
+    `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 132, 1: 474, remove: 825):
+    pass it as `max_episode_steps` (to `gymnasium.make`, where it is the `TimeLimit` wrapper,
+    or to `make_vec`, where the Rust batch truncates); a vector env built directly with
+    `max_episode_steps=None` uses it. A physics error truncates the episode with zero reward
+    and `info["physics_error"]`. The info also has `turns`, `lift` (m), `contacts` (fingertips
+    touching the cap) and `cap_released`.
+
+    ## Arguments
+    `hand` (preset name, TOML path or `HandSpec`; default `"paper-9"`), `control`,
+    `action_mode`, `wrist` (False), `privileged` (True), `target_turns` (0.5; levels 0.25,
+    0.5 and 1; at most 1.5), `remove` (False), `free_bottle` (False), `max_episode_steps`
+    (see Episode End), `num_threads` (single env: 1; vector env: all cores),
+    `render_mode` (None or `"rgb_array"`). Unknown arguments raise `ArgumentError`.
+
+    The scripted reference gait (`deltahands.policies.CapScriptedPolicy`, paper-9) opens the
+    default half turn in SCRIPTED_RATE of 100 seeded episodes.
+
+    ## Version History
+    - v0: first version.
+"""
+
+
+def _make_batch(num_envs, num_threads, hand, control, action_mode, wrist, privileged, target_turns, remove, free_bottle, max_episode_steps):
+    spec = resolve_hand(hand)
+    if isinstance(target_turns, bool) or not isinstance(target_turns, (int, float, np.integer, np.floating)) or not np.isfinite(target_turns) or target_turns <= 0:
+        raise ArgumentError(f"argument `target_turns`: expected a number > 0 (levels 0.25, 0.5, 1; at most 1.5), got {target_turns!r}")
+    batch = _native.cap_batch(
+        spec,
+        num_envs,
+        num_threads,
+        control=check_control(control),
+        action_mode=action_mode,
+        wrist=bool(wrist),
+        privileged=bool(privileged),
+        target_turns=float(target_turns),
+        remove=bool(remove),
+        free_bottle=bool(free_bottle),
+        max_episode_steps=check_int("max_episode_steps", max_episode_steps, allow_none=True),
+    )
+    return spec, batch
+
+
+def time_limit(target_turns: float = 0.5, remove: bool = False) -> int:
+    """The level's time limit in env steps: 1.5 times what the scripted gait needs."""
+    return _native.cap_time_limit(float(target_turns), bool(remove))
+
+
+DEFAULTS = dict(
+    hand="paper-9",
+    control="actuators",
+    action_mode="absolute",
+    wrist=False,
+    privileged=True,
+    target_turns=0.5,
+    remove=False,
+    free_bottle=False,
+    max_episode_steps=None,
+)
+CAMERA = dict(eye=(0.16, -0.20, 0.19), target=(0.0, 0.0, 0.07), fov_deg=30.0)
+
+
+class CapTwistEnv(DeltaHandsEnv):
+    __doc__ = "Cap twisting, one world (the batch with one env)." + DOC
+    DEFAULTS = DEFAULTS
+    make_batch = staticmethod(_make_batch)
+    _camera = CAMERA
+
+
+class CapTwistVectorEnv(DeltaHandsVectorEnv):
+    __doc__ = "Cap twisting, many worlds stepped in parallel in Rust." + DOC
+    DEFAULTS = DEFAULTS
+    make_batch = staticmethod(_make_batch)
+    _camera = CAMERA
