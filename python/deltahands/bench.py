@@ -1,9 +1,10 @@
-"""Env throughput: ``python -m deltahands.bench [--quick]``.
+"""Env throughput: ``python -m deltahands.bench [--task cube|cap] [--quick]``.
 
-For 1, 16, 64 and 256 envs on 1 thread and on all threads, the cube task's env steps/s with
-random actions (episodes end and reset as early in training) and with the cube held still
-(the situation of the ceiling's scene), beside the physics-only ceiling of the same schedule
-(pinched-cube worlds stepped with no task logic);
+For 1, 16, 64 and 256 envs on 1 thread and on all threads, the task's env steps/s with
+random actions (episodes end and reset as early in training) and holding the object (the
+cube held still in its reset grasp; the cap pinched by the closed fingers: the situation of
+the ceiling's scene), beside the physics-only ceiling of the same schedule (worlds of that
+held scene stepped with no task logic);
 then PPO's steps/s with this env against the same PPO on a zero-cost env of equal spaces.
 """
 
@@ -21,16 +22,29 @@ from . import _native
 from .hands import resolve_hand
 
 
-def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9", actions: str = "random") -> float:
-    """Env steps/s with `actions="random"` (uniform, so episodes end and reset as early in
-    training) or `"hold"` (the actuators kept where the reset grasp put them: the cube held
-    as in the physics-only ceiling's scene)."""
-    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads)
-    obs, _ = env.reset(seed=0)
-    rng = np.random.default_rng(0)
+ENV_IDS = {"cube": "DeltaHands/CubeReposition-v0", "cap": "DeltaHands/CapTwist-v0"}
+
+
+def _hold(env, task):
+    """Actions that hold the task's object as the ceiling's scene does."""
     m = env.unwrapped.hand.num_actuators
     stroke = env.unwrapped.hand.actuator_stroke
-    hold = lambda o: (2 * o[:, :m] / stroke - 1).astype(np.float32)
+    if task == "cube":
+        return lambda o: (2 * o[:, :m] / stroke - 1).astype(np.float32)
+    from .policies import CapScriptedPolicy
+
+    close = CapScriptedPolicy(env)._command(0)
+    return lambda o: np.tile(close, (o.shape[0], 1))
+
+
+def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9", actions: str = "random", task: str = "cube") -> float:
+    """Env steps/s with `actions="random"` (uniform, so episodes end and reset as early in
+    training) or `"hold"` (the object held as in the physics-only ceiling's scene: the cube
+    in its reset grasp, the cap pinched)."""
+    env = gym.make_vec(ENV_IDS[task], num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    hold = _hold(env, task)
     acts = [rng.uniform(-1, 1, env.action_space.shape).astype(np.float32) for _ in range(16)]
     n, t0, k = 0, time.perf_counter(), 0
     while time.perf_counter() - t0 < seconds:
@@ -40,13 +54,13 @@ def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "pap
     return n / (time.perf_counter() - t0)
 
 
-def ceiling(num_envs: int, threads: int, hand: str = "paper-9") -> float:
+def ceiling(num_envs: int, threads: int, hand: str = "paper-9", task: str = "cube") -> float:
     steps = max(20, int(4000 / num_envs))
-    return _native.physics_ceiling(resolve_hand(hand), num_envs, threads, steps)
+    return _native.physics_ceiling(resolve_hand(hand), num_envs, threads, steps, task=task)
 
 
-def ppo_rates(num_envs: int = 64, timesteps: int = 40_000):
-    """(env steps/s of PPO on the cube env, on a zero-cost env of equal spaces)."""
+def ppo_rates(num_envs: int = 64, timesteps: int = 40_000, task: str = "cube"):
+    """(env steps/s of PPO on the task's env, on a zero-cost env of equal spaces)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
@@ -54,7 +68,7 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000):
     from .sb3 import make_vec_env
 
     torch.set_num_threads(1)
-    real = make_vec_env("DeltaHands/CubeReposition-v0", num_envs=num_envs, seed=0)
+    real = make_vec_env(ENV_IDS[task], num_envs=num_envs, seed=0)
 
     class Free(VecEnv):
         def __init__(self, like):
@@ -87,7 +101,7 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000):
 
     from .train import load_config
 
-    ppo = load_config()["ppo"]  # the shipped cube config's PPO settings
+    ppo = load_config(task=task)["ppo"]  # the task's shipped PPO settings
     out = []
     for venv in (real, Free(real)):
         model = PPO("MlpPolicy", venv, device="cpu", seed=0, **ppo)
@@ -99,23 +113,25 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000):
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m deltahands.bench")
+    p.add_argument("--task", default="cube", choices=sorted(ENV_IDS), help="the task (default cube)")
     p.add_argument("--quick", action="store_true", help="shorter runs (CI)")
     p.add_argument("--no-ppo", action="store_true", help="skip the PPO comparison")
     args = p.parse_args(argv)
     cores = os.cpu_count() or 1
     secs = 0.5 if args.quick else 3.0
-    print(f"machine: {platform.processor() or platform.machine()}, {cores} cores; cube task, paper-9 hand, 20 Hz (5 x 10 ms physics steps)")
-    print(f"{'envs':>5} {'threads':>7} {'random actions':>15} {'holding the cube':>17} {'physics ceiling':>16} {'share (hold)':>13}")
+    task = args.task
+    print(f"machine: {platform.processor() or platform.machine()}, {cores} cores; {task} task, paper-9 hand, 20 Hz (5 x 10 ms physics steps)")
+    print(f"{'envs':>5} {'threads':>7} {'random actions':>15} {'holding the ' + task:>17} {'physics ceiling':>16} {'share (hold)':>13}")
     for n in (1, 16, 64, 256):
         for th in sorted({1, cores}):
-            r = env_rate(n, th, secs)
-            h = env_rate(n, th, secs, actions="hold")
-            c = ceiling(n, th)
+            r = env_rate(n, th, secs, task=task)
+            h = env_rate(n, th, secs, actions="hold", task=task)
+            c = ceiling(n, th, task=task)
             print(f"{n:>5} {th:>7} {r:>15.0f} {h:>17.0f} {c:>16.0f} {h / c:>13.0%}")
     if not args.no_ppo:
-        ppo, free = ppo_rates(64, 8_192 if args.quick else 65_536)
+        ppo, free = ppo_rates(64, 8_192 if args.quick else 65_536, task=task)
         env_share = (1 / ppo - 1 / free) / (1 / ppo)
-        print(f"PPO (shipped cube config, 64 envs, torch 1 thread): {ppo:.0f} env steps/s with the cube env, {free:.0f} with a zero-cost env of equal spaces; the env's share of PPO wall time: {env_share:.0%}")
+        print(f"PPO (shipped {task} config, 64 envs, torch 1 thread): {ppo:.0f} env steps/s with the {task} env, {free:.0f} with a zero-cost env of equal spaces; the env's share of PPO wall time: {env_share:.0%}")
 
 
 if __name__ == "__main__":

@@ -22,12 +22,18 @@ import yaml
 
 from .errors import ArgumentError
 
-DEFAULT_CONFIG = "cube_reposition.yaml"
+#: The shipped config of each task (`deltahands train --task NAME`), in the package and in
+#: `training/configs/`.
+TASK_CONFIGS = {"cube": "cube_reposition.yaml", "cap": "cap_twist.yaml"}
+DEFAULT_CONFIG = TASK_CONFIGS["cube"]
 
 
-def load_config(path: str | None = None, overrides: dict | None = None) -> dict:
+def load_config(path: str | None = None, overrides: dict | None = None, task: str = "cube") -> dict:
+    """A config from `path`, or the shipped config of `task`, with dotted-key overrides."""
     if path is None:
-        text = resources.files("deltahands.configs").joinpath(DEFAULT_CONFIG).read_text()
+        if task not in TASK_CONFIGS:
+            raise ArgumentError(f"argument `task`: unknown task {task!r}; allowed: {', '.join(TASK_CONFIGS)}")
+        text = resources.files("deltahands.configs").joinpath(TASK_CONFIGS[task]).read_text()
     else:
         if not os.path.exists(path):
             raise ArgumentError(f"argument `config`: no such file {path!r}")
@@ -54,15 +60,41 @@ def _make_env(cfg, seed, num_envs=None):
 YAW_WEIGHT = 0.05
 
 
+def _cube_metrics(infos):
+    d = np.array([i["goal_distance"] for i in infos])
+    e = np.array([i["yaw_error"] for i in infos])
+    return {"goal_distance": float(np.mean(d + YAW_WEIGHT * e)), "position_error": float(d.mean()), "yaw_error": float(e.mean())}
+
+
+def _cap_metrics(infos):
+    t = np.array([i["turns"] for i in infos])
+    return {"turns": float(t.mean()), "quarter_turn_rate": float(np.mean(t >= 0.25))}
+
+
+#: Per task (the env id's name): its curve metric (the first key its function returns),
+#: how to plot it (label, scale), and the function of the final infos of the episodes.
+TASK_METRICS = {
+    "CubeReposition-v0": ("final pose error (mm, 0.1 rad = 5 mm)", 1e3, _cube_metrics),
+    "CapTwist-v0": ("final cap angle (turns)", 1.0, _cap_metrics),
+}
+
+
+def task_metrics(env_id: str):
+    name = env_id.split("/")[-1]
+    if name not in TASK_METRICS:
+        raise ArgumentError(f"argument `env_id`: no training metrics for {env_id!r}; allowed: {', '.join(TASK_METRICS)}")
+    return TASK_METRICS[name]
+
+
 def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, policy=None, detail=False):
-    """Success rate and mean final pose error over `episodes` episodes on held-out seeds:
-    the goal position error plus `YAW_WEIGHT` times the yaw error (m). With `detail`, also the
-    mean final position error (m) and yaw error (rad). `policy(obs) -> actions` replaces the
-    model when given (baselines)."""
+    """Success rate and the task's metric over `episodes` episodes on held-out seeds: for the
+    cube the mean final pose error (goal position error plus `YAW_WEIGHT` times the yaw error,
+    m), for the cap the mean final angle (turns). With `detail`, also a dict of every metric of
+    the task. `policy(obs) -> actions` replaces the model when given (baselines)."""
     n = min(episodes, cfg["num_envs"])
     venv = _make_env(cfg, seed, n)
     obs = venv.reset()
-    done_eps, succ, dist, yaw = 0, [], [], []
+    done_eps, finals = 0, []
     started = np.ones(n, bool)
     while done_eps < episodes:
         if policy is not None:
@@ -73,19 +105,18 @@ def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, pol
         obs, _, dones, infos = venv.step(act)
         for i, d in enumerate(dones):
             if d and started[i]:
-                succ.append(infos[i]["is_success"])
-                dist.append(infos[i]["goal_distance"])
-                yaw.append(infos[i]["yaw_error"])
+                finals.append(infos[i])
                 done_eps += 1
                 if done_eps >= episodes:
                     break
     venv.close()
-    d, e = np.array(dist[:episodes]), np.array(yaw[:episodes])
-    out = (float(np.mean(succ[:episodes])), float(np.mean(d + YAW_WEIGHT * e)))
-    return out + (float(d.mean()), float(e.mean())) if detail else out
+    finals = finals[:episodes]
+    metrics = task_metrics(cfg["env_id"])[2](finals)
+    out = (float(np.mean([f["is_success"] for f in finals])), next(iter(metrics.values())))
+    return out + (metrics,) if detail else out
 
 
-def _plot(curve, path, title):
+def _plot(curve, path, title, env_id="DeltaHands/CubeReposition-v0"):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -95,13 +126,25 @@ def _plot(curve, path, title):
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(steps, [r["success_rate"] for r in curve], "o-", color="tab:green", label="success rate")
     ax.set(xlabel="env steps", ylabel="success rate (deterministic policy)", ylim=(-0.02, 1.02), title=title)
+    label, scale, fn = task_metrics(env_id)
+    key = next(k for k in curve[0] if k not in ("timesteps", "success_rate", "wall_time"))
     ax2 = ax.twinx()
-    ax2.plot(steps, [1e3 * r["goal_distance"] for r in curve], "s--", color="tab:blue", label="final pose error")
-    ax2.set_ylabel("final pose error (mm, 0.1 rad = 5 mm)")
+    ax2.plot(steps, [scale * r[key] for r in curve], "s--", color="tab:blue", label=label.split(" (")[0])
+    ax2.set_ylabel(label)
     fig.legend(loc="upper center", bbox_to_anchor=(0.5, 0.9))
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _metric_names(env_id):
+    return {"CubeReposition-v0": ["goal_distance"], "CapTwist-v0": ["turns"]}[env_id.split("/")[-1]]
+
+
+def _summary_metrics(env_id, m):
+    if env_id.endswith("CubeReposition-v0"):
+        return {"final_pose_error_m": m["goal_distance"], "final_goal_distance_m": m["position_error"], "final_yaw_error_rad": m["yaw_error"]}
+    return {"final_turns": m["turns"], "quarter_turn_rate": m["quarter_turn_rate"]}
 
 
 def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) -> dict:
@@ -124,6 +167,7 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) 
     model.set_logger(configure(run_dir, ["csv", "tensorboard"]))
     ev = cfg["eval"]
     curve = []
+    key = _metric_names(cfg["env_id"])[0]
 
     class Evaluate(BaseCallback):
         def __init__(self):
@@ -134,16 +178,16 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) 
             if self.num_timesteps >= self.next:
                 self.next += ev["every_timesteps"]
                 s, d = evaluate(self.model, cfg, venv, ev["episodes_during"], ev["seed"])
-                curve.append({"timesteps": int(self.num_timesteps), "success_rate": s, "goal_distance": d, "wall_time": time.time() - t0})
+                curve.append({"timesteps": int(self.num_timesteps), "success_rate": s, key: d, "wall_time": time.time() - t0})
                 self.logger.record("eval/success_rate", s)
-                self.logger.record("eval/goal_distance", d)
+                self.logger.record(f"eval/{key}", d)
             return True
 
     t0 = time.time()
     model.learn(int(cfg["total_timesteps"]), callback=Evaluate(), progress_bar=progress_bar)
     wall = time.time() - t0
-    s, d, dpos, dyaw = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"], detail=True)
-    curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, "goal_distance": d, "wall_time": wall})
+    s, d, metrics = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"], detail=True)
+    curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, key: d, "wall_time": wall})
     model.save(os.path.join(run_dir, "model.zip"))
     venv.save(os.path.join(run_dir, "vecnormalize.pkl"))
     with open(os.path.join(run_dir, "eval.csv"), "w", newline="") as f:
@@ -151,15 +195,13 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) 
         w.writeheader()
         w.writerows(curve)
     env = cfg.get("env", {})
-    _plot(curve, os.path.join(run_dir, "learning_curve.png"), f"{cfg['env_id'].split('/')[-1]}, {env.get('hand')}, {env.get('control')}")
+    _plot(curve, os.path.join(run_dir, "learning_curve.png"), f"{cfg['env_id'].split('/')[-1]}, {env.get('hand')}, {env.get('control')}", cfg["env_id"])
     summary = {
         "env_id": cfg["env_id"],
         "hand": env.get("hand"),
         "control": env.get("control"),
         "success_rate": s,
-        "final_pose_error_m": d,
-        "final_goal_distance_m": dpos,
-        "final_yaw_error_rad": dyaw,
+        **_summary_metrics(cfg["env_id"], metrics),
         "eval_episodes": ev["episodes_final"],
         "timesteps": int(model.num_timesteps),
         "wall_time_s": wall,

@@ -1,23 +1,23 @@
-//! Batched cube env throughput: 64 envs of the paper-9 hand at 20 Hz (5 physics steps of
-//! 10 ms per env step), random actions (episodes end and reset as in early training),
-//! on 1 thread and on all cores. Criterion's throughput is env steps per second.
+//! Batched env throughput of every task: 64 envs of the paper-9 hand at 20 Hz (5 physics
+//! steps of 10 ms per env step), random actions (episodes end and reset as in early
+//! training), on 1 thread and on all cores. Criterion's throughput is env steps per second.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use deltahands_core::preset_hand;
 use deltahands_sim::batch::BatchEnv;
+use deltahands_sim::tasks::cap::{CapConfig, CapEnv};
 use deltahands_sim::tasks::cube::{CubeConfig, CubeEnv};
+use deltahands_sim::tasks::Task;
 use rand::{Rng, SeedableRng};
 
-fn env(c: &mut Criterion) {
+fn bench_task<E: Task>(c: &mut Criterion, name: &str, cfg: impl Fn() -> E::Config) {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    let mut g = c.benchmark_group("cube_env");
+    let mut g = c.benchmark_group(name);
     g.sample_size(20);
     for &(n, threads) in &[(1usize, 1usize), (64, 1), (64, cores)] {
-        let mut b =
-            BatchEnv::<CubeEnv>::new(CubeConfig::new(preset_hand("paper-9").unwrap()), n, threads)
-                .unwrap();
+        let mut b = BatchEnv::<E>::new(cfg(), n, threads).unwrap();
         b.reset(Some(0));
         let mut rng = rand_pcg::Pcg64::seed_from_u64(0);
         let actions: Vec<Vec<f32>> = (0..64)
@@ -37,6 +37,15 @@ fn env(c: &mut Criterion) {
         });
     }
     g.finish();
+}
+
+fn env(c: &mut Criterion) {
+    bench_task::<CubeEnv>(c, "cube_env", || {
+        CubeConfig::new(preset_hand("paper-9").unwrap())
+    });
+    bench_task::<CapEnv>(c, "cap_env", || {
+        CapConfig::new(preset_hand("paper-9").unwrap())
+    });
 }
 
 criterion_group!(benches, env);

@@ -80,7 +80,10 @@ DOC = """
     `render_mode` (None or `"rgb_array"`). Unknown arguments raise `ArgumentError`.
 
     The scripted reference gait (`deltahands.policies.CapScriptedPolicy`, paper-9) opens the
-    default half turn in SCRIPTED_RATE of 100 seeded episodes.
+    default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 115 steps on
+    average; the same with paper-12, 0 of 100 with paper-5; 100 of 100 through
+    `synergy:circle`). It does not cover `remove`, whose lift needs more finger height than
+    the stroke gives (use `wrist=True`).
 
     ## Version History
     - v0: first version.
