@@ -3,6 +3,7 @@
 
 pub mod actuator;
 pub mod batch;
+pub mod cloth;
 pub mod compliance;
 pub mod control;
 mod convert;
