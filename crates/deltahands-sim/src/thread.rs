@@ -8,16 +8,20 @@
 //!   from an axial load (`F p / 2 pi`, under 2 mN m for 2 N at 4 mm) is dropped, which
 //!   makes the thread self-locking, as real bottle threads are, and keeps pressing
 //!   fingers from adding thread friction.
-//! - **Friction.** While the cap is at rest its rotation is locked where it stuck, and
-//!   the lock's torque (rapier's joint impulse) is read after each step: when it exceeds
-//!   the static friction torque the cap breaks away (one 10 ms step late). While it
-//!   slides, a velocity motor toward zero relative speed with a large damping, capped at
-//!   the kinetic friction torque, brakes it; below `slip_speed` it sticks again. So the
-//!   cap does not creep or spin up from solver noise, turns only above the static
-//!   friction, and slides against the smaller kinetic one: stick-slip.
-//!   A viscous torque `viscous * omega` (body angular damping) is added.
-//! - **Seat.** At angle 0 the cap is screwed home: an angular joint limit stops it from
-//!   turning closed past the seat.
+//! - **Friction.** The cap's rotation is always *locked* (a rapier joint axis, solved in
+//!   both of rapier's passes) at an angle this module moves, and the lock's torque (its
+//!   impulse, read back after each step) is the torque the world applies to the cap. At
+//!   rest the angle stays; when the torque exceeds the static friction the cap breaks away
+//!   (one 10 ms step late) and slides quasi-statically: each step it turns by
+//!   `(|tau| - tau_k) dt / c`, the speed at which the applied torque balances the kinetic
+//!   friction plus the viscous term `c omega` (the cap's 1e-6 kg m^2 of inertia is
+//!   neglected); when the torque falls to the kinetic friction it sticks again. Velocity
+//!   motors were tried first and fail: rapier applies contact friction in its
+//!   position-correcting pass too (the pinches need it) but joint motors only in the
+//!   velocity pass, so pinching fingers made a braked cap creep and a sliding one run on
+//!   by itself. The law is stable while `dt k / c < 2` for the fingers' torsional
+//!   stiffness `k` about the cap (about 0.3 N m/rad for four paper fingers; c = 5 mN m s).
+//! - **Seat.** At angle 0 the cap is screwed home: the locked angle never goes below 0.
 //! - **Release.** After `free_turns` the thread disengages: the cap slides up the smooth
 //!   neck (x, y and tilt still held, only viscous friction, resting on the last thread
 //!   under gravity); once its skirt clears the neck (`skirt` above the release height) the
@@ -49,10 +53,9 @@ pub struct ThreadSpec {
     pub static_torque: f64,
     /// Kinetic friction torque (at most the static one), N m.
     pub kinetic_torque: f64,
-    /// Viscous torque per angular speed, N m s/rad.
+    /// Viscous torque per angular speed of a sliding cap, N m s/rad (> 0: it sets how
+    /// fast an excess torque turns it).
     pub viscous: f64,
-    /// Above this relative angular speed the friction is kinetic, rad/s.
-    pub slip_speed: f64,
 }
 
 impl ThreadSpec {
@@ -69,8 +72,7 @@ impl ThreadSpec {
             skirt: 0.003,
             static_torque: 0.015,
             kinetic_torque: 0.010,
-            viscous: 2e-5,
-            slip_speed: 0.02,
+            viscous: 5e-3,
         }
     }
 
@@ -96,11 +98,10 @@ impl ThreadSpec {
         pos("pitch", self.pitch);
         pos("free_turns", self.free_turns);
         pos("skirt", self.skirt);
-        pos("slip_speed", self.slip_speed);
+        pos("viscous", self.viscous);
         for (f, v) in [
             ("static_torque", self.static_torque),
             ("kinetic_torque", self.kinetic_torque),
-            ("viscous", self.viscous),
         ] {
             if !v.is_finite() || v < 0.0 {
                 p.push(Problem::new(
@@ -152,13 +153,11 @@ pub struct ThreadState {
     pub last_twist: f64,
     /// Relative angular speed about the bottle axis at the last step, rad/s.
     pub speed: f64,
-    /// Whether the friction was kinetic during the last step.
+    /// Whether the cap is sliding (kinetic friction) rather than stuck.
     pub sliding: bool,
-    /// Twist at which the cap last stuck, rad (the static friction's spring anchor).
-    pub stick_twist: f64,
-    /// Set at the start: the first step sticks where the cap is.
-    pub phase_started: bool,
-    /// Torque the static lock carried in the last step, N m (0 while sliding).
+    /// Unwrapped angle at which the cap is locked, rad (moved by the friction law).
+    pub target: f64,
+    /// Torque the lock carried in the last step, N m: what fingers and pushes applied.
     pub torque: f64,
 }
 
@@ -171,8 +170,7 @@ impl ThreadState {
             last_twist: 0.0,
             speed: 0.0,
             sliding: false,
-            stick_twist: 0.0,
-            phase_started: true,
+            target: 0.0,
             torque: 0.0,
         }
     }

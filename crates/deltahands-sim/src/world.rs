@@ -152,9 +152,10 @@ pub struct World {
     finger_isos: Vec<Isometry3<f64>>,
 }
 
-/// Damping of the sliding thread's friction motor, N m s/rad: large, so that the motor
-/// runs at its torque cap (the kinetic friction) at any speed above the slip speed.
-const THREAD_MOTOR_DAMPING: f32 = 1.0e4;
+/// Angular damping of a cap off its thread, 1/s.
+const RELEASED_CAP_DAMPING: f32 = 10.0;
+/// Largest turn of a sliding cap in one physics step, rad.
+const MAX_THREAD_STEP: f64 = 0.3;
 
 const GROUP_HAND: Group = Group::GROUP_1;
 const GROUP_TIPS: Group = Group::GROUP_2;
@@ -392,21 +393,13 @@ impl World {
         let mut thread_state = None;
         if let Some(t) = scene.thread {
             let (bottle, cap) = (objects[t.bottle], objects[t.cap]);
-            // Viscous friction as the cap's angular damping (rapier integrates it
-            // implicitly): damping = viscous / I_zz.
-            let izz = bodies[cap]
-                .mass_properties()
-                .local_mprops
-                .reconstruct_inertia_matrix()
-                .z_axis
-                .z as f64;
-            bodies[cap].set_angular_damping((t.viscous / izz.max(1e-12)) as f32);
+            // Off the thread the cap spins on the smooth neck; a little damping (1/s) stands
+            // for the neck's friction.
+            bodies[cap].set_angular_damping(RELEASED_CAP_DAMPING);
             // A released cap falling back onto the neck (0.5 m/s: 5 mm per step) must meet it:
             // predict its contacts 10 mm ahead (rapier's default is 0.02 mm here).
             bodies[cap].set_soft_ccd_prediction(0.01);
-            let mut joint = GenericJointBuilder::new(
-                JointAxesMask::LIN_AXES | JointAxesMask::ANG_X | JointAxesMask::ANG_Y,
-            )
+            let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
             .local_frame1(Pose::from_translation(convert::vec(&Vector3::from(
                 t.bottle_anchor,
             ))))
@@ -415,10 +408,6 @@ impl World {
             ))))
             .contacts_enabled(false)
             .build();
-            joint.set_motor_model(JointAxis::AngZ, MotorModel::ForceBased);
-            joint.set_motor_velocity(JointAxis::AngZ, 0.0, THREAD_MOTOR_DAMPING);
-            joint.set_motor_max_force(JointAxis::AngZ, t.static_torque as f32);
-            joint.set_limits(JointAxis::AngZ, [0.0, std::f32::consts::PI]);
             thread_handle = Some(joints.insert(bottle, cap, joint, true));
             thread_state = Some(ThreadState::new(t));
         }
@@ -867,16 +856,8 @@ impl World {
     /// Change an object's mass (kg) and friction coefficient (per-episode randomisation).
     pub fn set_object_material(&mut self, i: usize, mass: f64, friction: f64) {
         let c = &mut self.s.colliders[self.h.object_colliders[i]];
-        let old = c.mass() as f64;
         c.set_mass(mass as f32);
         c.set_friction(friction as f32);
-        // A threaded cap's viscous torque is its angular damping times its inertia, which
-        // scales with the mass: keep the torque.
-        if self.s.thread.is_some_and(|t| t.spec.cap == i) && old > 0.0 {
-            let b = &mut self.s.bodies[self.h.objects[i]];
-            let d = b.angular_damping() as f64 * old / mass;
-            b.set_angular_damping(d as f32);
-        }
     }
 
     /// Set the actuators (measured and target) to `actuators` and put each fingertip's
@@ -951,7 +932,8 @@ impl World {
         (anchor - seat).dot(&crate::thread::axis(&bottle.rotation))
     }
 
-    /// Before a step: point the thread joint at the helix and set its friction.
+    /// Before a step: lock the cap on the helix at its commanded angle, moved by the
+    /// friction law.
     fn drive_thread(&mut self) {
         let (Some(t), Some(h)) = (&mut self.s.thread, self.h.thread) else {
             return;
@@ -960,46 +942,31 @@ impl World {
             return;
         }
         let spec = t.spec;
-        let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
-        // The anchor leads by one step of the current speed, so a turning cap does not
-        // lag the helix.
-        let lift = spec.lift_at(t.angle + t.speed * self.params.schedule.dt);
-        let anchor = convert::vec(&(Vector3::from(spec.bottle_anchor) + Vector3::z() * lift));
-        let was_sliding = t.sliding;
-        t.sliding = if was_sliding {
-            t.speed.abs() > spec.slip_speed
-        } else {
-            // Breakaway: the lock needed more than the static friction last step.
-            !t.phase_started && t.torque.abs() > spec.static_torque
-        };
-        if t.sliding {
-            // Kinetic: a damper toward zero relative speed, its torque capped.
-            joint.set_local_frame1(Pose::from_translation(anchor));
-            joint.locked_axes.remove(JointAxesMask::ANG_Z);
-            joint.set_motor(JointAxis::AngZ, 0.0, 0.0, 0.0, THREAD_MOTOR_DAMPING);
-            joint.set_motor_max_force(JointAxis::AngZ, spec.kinetic_torque as f32);
-            // The seat stop (an angular limit) is valid while the twist and the unwrapped
-            // angle agree, in the first half turn.
-            if t.angle < std::f64::consts::FRAC_PI_2 {
-                joint.set_limits(JointAxis::AngZ, [0.0, std::f32::consts::PI]);
-            } else {
-                joint.limit_axes.remove(JointAxesMask::ANG_Z);
-            }
-        } else {
-            // Static: the rotation locked where the cap stuck. A lock, not a capped brake:
-            // rapier applies contact friction in its position-correcting pass as well
-            // (needed for firm pinches), which a velocity motor does not resist, so a
-            // pinched cap would creep. The lock's torque decides the breakaway.
-            if was_sliding || t.phase_started {
-                t.stick_twist = t.last_twist;
-            }
-            t.phase_started = false;
-            let rot = Rotation::from_rotation_z(t.stick_twist as f32);
-            joint.set_local_frame1(Pose::from_parts(anchor, rot));
-            joint.locked_axes.insert(JointAxesMask::ANG_Z);
-            joint.motor_axes.remove(JointAxesMask::ANG_Z);
-            joint.limit_axes.remove(JointAxesMask::ANG_Z);
+        let dt = self.params.schedule.dt;
+        // The torque the lock carried last step is what the world applied to the cap.
+        let tau = t.torque;
+        if !t.sliding && tau.abs() > spec.static_torque {
+            t.sliding = true;
         }
+        if t.sliding {
+            // Sliding, quasi-static (the cap's 1e-6 kg m^2 of inertia is neglected): it
+            // turns at the speed where the applied torque balances the kinetic friction
+            // plus the viscous term, tau = tau_k + c * omega.
+            let excess = tau.abs() - spec.kinetic_torque;
+            if excess <= 0.0 {
+                t.sliding = false;
+            } else {
+                let step = (excess * dt / spec.viscous).min(MAX_THREAD_STEP);
+                t.target += tau.signum() * step;
+            }
+        }
+        // The seat: screwed home at 0, it does not turn closed.
+        t.target = t.target.max(0.0);
+        let lift = spec.lift_at(t.target);
+        let anchor = convert::vec(&(Vector3::from(spec.bottle_anchor) + Vector3::z() * lift));
+        let rot = Rotation::from_rotation_z(t.target as f32);
+        let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
+        joint.set_local_frame1(Pose::from_parts(anchor, rot));
     }
 
     /// After a step: unwrap the cap angle and move through the thread's phases.
@@ -1019,7 +986,7 @@ impl World {
         // The lock's torque about the axis. rapier keeps the impulse of the last of its
         // `solver_iterations` substeps, summed over that substep's two passes (solve and
         // relax), hence the 2; a test checks the reading against a known torque.
-        t.torque = if t.phase == ThreadPhase::Engaged && !t.sliding {
+        t.torque = if t.phase == ThreadPhase::Engaged {
             let j = self.s.joints.get(h).expect("thread joint");
             j.impulses[5] as f64 * self.integration.num_solver_iterations as f64 / (2.0 * dt)
         } else {
@@ -1031,10 +998,12 @@ impl World {
         t.speed = d / dt;
         if t.phase == ThreadPhase::Engaged && t.angle >= spec.release_angle() {
             t.phase = ThreadPhase::Released;
+            t.sliding = false;
             let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
-            joint.locked_axes.remove(JointAxesMask::LIN_Z);
-            joint.motor_axes.remove(JointAxesMask::ANG_Z);
-            joint.limit_axes.remove(JointAxesMask::ANG_Z);
+            // Off the thread: free to turn and to rise (the lock's frame back to the axis).
+            let anchor = joint.local_frame1.translation;
+            joint.set_local_frame1(Pose::from_translation(anchor));
+            joint.locked_axes.remove(JointAxesMask::LIN_Z | JointAxesMask::ANG_Z);
             // Resting on the last thread: it can rise, not fall back.
             joint.set_limits(JointAxis::LinZ, [0.0, 1.0]);
         }

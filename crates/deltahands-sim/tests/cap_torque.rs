@@ -68,3 +68,45 @@ fn largest_static_friction_is_at_most_60_percent_of_the_paper9_torque() {
         "static friction up to {drawn_max} N m, hand {hand_max} N m"
     );
 }
+
+/// A pinch that holds still does not keep turning a cap that was set sliding: once the
+/// push ends, the cap stops (a trained policy once found a solver creep that turned a
+/// sliding cap under still fingers; this guards against it).
+#[test]
+fn still_fingers_stop_a_sliding_cap() {
+    let h = Hand::new(presets::preset("paper-9").unwrap()).unwrap();
+    let cap = CapSpec::default();
+    let mut t = ThreadSpec::new(0, 1, [0.0; 3], [0.0; 3]);
+    t.static_torque = 0.0196;
+    t.kinetic_torque = 0.0147;
+    let mut w = World::new(h.clone(), &cap_on_bottle(cap, t), PhysicsParams::default()).unwrap();
+    w.place_palm(palm_down_at(&h, [0.0, 0.0], cap.cap_centre_z()));
+    // Two neighbouring fingers pressing on the cap, asymmetrically (a trained policy's pose).
+    let a: Vec<f64> = [4.07, 9.59, 8.53, 17.48, 15.33, 12.59, 20.0, 8.42, 20.0]
+        .iter()
+        .map(|v| v * 1e-3)
+        .collect();
+    w.set_actuator_targets(&a);
+    w.steps(500);
+    assert!(w.tip_force(1).norm() > 0.5 && w.tip_force(2).norm() > 0.5, "not pinching");
+    // A push sets it sliding, then stops.
+    for _ in 0..50 {
+        w.push_object(CAP, Vector3::zeros(), Vector3::z() * 0.05);
+        w.step();
+    }
+    let pushed = w.thread().unwrap().angle;
+    assert!(pushed > 0.5, "the push did not turn it");
+    // The fingers, dragged along and deflected, spring back and turn it back a little
+    // (no further than it was pushed), then it sticks.
+    let mut n = 0;
+    while w.thread().unwrap().sliding && n < 1000 {
+        w.step();
+        n += 1;
+    }
+    assert!(!w.thread().unwrap().sliding, "still sliding 10 s after the push");
+    let a0 = w.thread().unwrap().angle;
+    assert!(a0 > 0.0 && a0 <= pushed, "turned back from {pushed} to {a0} rad");
+    w.steps(200);
+    let a1 = w.thread().unwrap().angle;
+    assert!((a1 - a0).abs() < 0.01, "still fingers kept the cap turning: {a0} -> {a1} rad in 2 s");
+}

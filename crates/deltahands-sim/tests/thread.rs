@@ -68,9 +68,12 @@ fn torque_above_static_friction_turns_and_below_does_not() {
         let mut w = cap_world(s, 0.7 * s);
         run_torque(&mut w, 1.2 * s, 0.5);
         let above = w.thread().unwrap().angle;
+        // Sliding, it turns at (tau - tau_k) / c after the one-step-late breakaway.
+        let c = w.thread().unwrap().spec.viscous;
+        let expect = (1.2 - 0.7) * s / c * 0.49;
         assert!(
-            above > 0.5,
-            "static {s}: 120% torque turned only {above} rad"
+            (above - expect).abs() < 0.1 * expect,
+            "static {s}: 120% torque turned {above} rad, the friction law says {expect}"
         );
         // Closing torque meets the seat.
         let mut w = cap_world(s, 0.7 * s);

@@ -16,7 +16,8 @@ DOC = """
     sits on a thread of 4 mm pitch: turning it counter-clockwise (seen from above) lifts it
     one pitch per turn, and after 1.5 turns the thread lets go. The thread's friction is
     stick-slip: a static torque drawn from 5 to 25 mN m per episode (a loosened cap) and a
-    kinetic torque of 0.6 to 0.9 times that, plus a small viscous term (0.05 mN m per rad/s).
+    kinetic torque of 0.6 to 0.9 times that, plus a viscous term of 5 mN m per rad/s while it
+    slides.
     A finger reaches only a few tenths of a radian around the cap, so opening it takes a
     gait: grasp, twist, release, return, regrasp. The 5-actuator hand (`paper-5`) cannot
     twist symmetrically: each of its outer actuators drives two neighbouring fingers, so a
@@ -64,8 +65,8 @@ DOC = """
     when the thread has let go and the cap's bottom is 10 mm clear of the neck); terminated when
     the free bottle tilts more than 0.5 rad (`info["bottle_fallen"]`). Truncated at the time
     limit: 1.5 times what the scripted gait needs (the slowest of 100 seeds), registered as
-    246 steps (12.3 s) for the default half turn. Other levels need their own, given by
-    `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 132, 1: 474, remove: 825):
+    501 steps (25 s) for the default half turn. Other levels need their own, given by
+    `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 272, 1: 960, remove: 1509):
     pass it as `max_episode_steps` (to `gymnasium.make`, where it is the `TimeLimit` wrapper,
     or to `make_vec`, where the Rust batch truncates); a vector env built directly with
     `max_episode_steps=None` uses it. A physics error truncates the episode with zero reward
@@ -80,9 +81,9 @@ DOC = """
     `render_mode` (None or `"rgb_array"`). Unknown arguments raise `ArgumentError`.
 
     The scripted reference gait (`deltahands.policies.CapScriptedPolicy`, paper-9) opens the
-    default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 115 steps on
+    default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 165 steps on
     average; the same with paper-12, 0 of 100 with paper-5; 100 of 100 through
-    `synergy:circle`). It does not cover `remove`, whose lift needs more finger height than
+    `synergy:circle`, 135 steps). It does not cover `remove`, whose lift needs more finger height than
     the stroke gives (use `wrist=True`).
 
     ## Version History

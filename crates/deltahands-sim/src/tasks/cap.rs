@@ -82,7 +82,7 @@ pub struct CapConfig {
     pub static_torque: [f64; 2],
     /// Kinetic over static friction, range (0.6 to 0.9).
     pub kinetic_ratio: [f64; 2],
-    /// Viscous torque per angular speed, N m s/rad.
+    /// Viscous torque per angular speed of the sliding cap, N m s/rad (5 mN m per rad/s).
     pub viscous: f64,
     /// Cap friction coefficient range (against the TPU tips the smaller one applies).
     pub friction: [f64; 2],
@@ -101,9 +101,9 @@ pub struct CapConfig {
 
 /// Control steps the scripted gait needs per turn on the default cap, and for its first
 /// grasp: a fit to the slowest of 100 seeded episodes at 0.25, 0.5 and 1 turn (paper-9;
-/// 88, 164 and 316 steps; see the README).
-pub const SCRIPTED_STEPS_PER_TURN: f64 = 304.0;
-pub const SCRIPTED_STEPS_FIRST_GRASP: f64 = 12.0;
+/// 180, 335 and 639 steps; see the README).
+pub const SCRIPTED_STEPS_PER_TURN: f64 = 612.0;
+pub const SCRIPTED_STEPS_FIRST_GRASP: f64 = 28.0;
 
 impl CapConfig {
     pub fn new(hand: Hand) -> CapConfig {
@@ -121,7 +121,7 @@ impl CapConfig {
             free_turns: 1.5,
             static_torque: [0.005, 0.025],
             kinetic_ratio: [0.6, 0.9],
-            viscous: 5e-5,
+            viscous: 5e-3,
             friction: [0.6, 1.0],
             mass: [0.004, 0.008],
             target_turns: 0.5,
@@ -186,9 +186,7 @@ impl CapConfig {
         pos(&mut p, "target_turns", self.target_turns);
         pos(&mut p, "remove_height", self.remove_height);
         pos(&mut p, "fall_tilt", self.fall_tilt);
-        if !(self.viscous.is_finite() && self.viscous >= 0.0) {
-            p.push(Problem::new("viscous", "must be finite and >= 0"));
-        }
+        pos(&mut p, "viscous", self.viscous);
         if !self.remove && self.target_turns > self.free_turns {
             p.push(Problem::new(
                 "target_turns",
