@@ -141,6 +141,8 @@ pub struct Cloth {
 const ATTACH_COMPLIANCE: f32 = 1e-6;
 /// Stretch at which the cloth between two pinches counts as taut.
 const TAUT: f32 = 0.02;
+/// Slack of the tethers from held particles, as a fraction of the rest distance.
+const TETHER_SLACK: f32 = 0.01;
 
 impl Cloth {
     /// A flat cloth centred at `centre` (m, world), turned by `yaw` (rad) about z.
@@ -224,7 +226,8 @@ impl Cloth {
         self.held_force.get(k).copied().unwrap_or(0.0)
     }
 
-    /// Largest and mean relative stretch of the stretch links, `|l - rest| / rest`.
+    /// Largest and mean relative stretch of the stretch links, `max(0, l - rest) / rest`
+    /// (extension only: a fold compresses links, which is not stretch).
     pub fn stretch(&self) -> (f64, f64) {
         let mut max: f64 = 0.0;
         let mut sum = 0.0;
@@ -234,7 +237,7 @@ impl Cloth {
                 continue;
             }
             let len = (self.x[l.a as usize] - self.x[l.b as usize]).norm();
-            let e = ((len - l.rest) / l.rest).abs() as f64;
+            let e = ((len - l.rest) / l.rest).max(0.0) as f64;
             max = max.max(e);
             sum += e;
             count += 1;
@@ -267,7 +270,7 @@ impl Cloth {
                 continue;
             }
             let len = (self.x[l.a as usize] - self.x[l.b as usize]).norm();
-            let e = ((len - l.rest) / l.rest).abs() as f64;
+            let e = ((len - l.rest) / l.rest).max(0.0) as f64;
             if e > best.2 {
                 best = (l.a as usize, l.b as usize, e);
             }
@@ -457,6 +460,30 @@ impl Cloth {
             } else {
                 self.p[i] = target;
                 self.held_force[a.tip] += force as f64;
+            }
+        }
+        // Long-range attachments (tethers): no particle may be farther from a held particle
+        // than their rest distance across the cloth, a unilateral constraint that keeps a
+        // hanging cloth from stretching with few constraint passes (Kim et al. 2012). One
+        // root per tip, its first held particle.
+        let mut roots: Vec<(usize, usize)> = Vec::new();
+        for a in &self.attachments {
+            if !roots.iter().any(|&(tip, _)| tip == a.tip) {
+                roots.push((a.tip, a.particle as usize));
+            }
+        }
+        for &(_, root) in &roots {
+            let pr = self.p[root];
+            let (ri, rj) = ((root % n) as f32, (root / n) as f32);
+            for (i, pi) in self.p.iter_mut().enumerate() {
+                let (ii, ij) = ((i % n) as f32, (i / n) as f32);
+                let rest =
+                    d * ((ii - ri).powi(2) + (ij - rj).powi(2)).sqrt() * (1.0 + TETHER_SLACK);
+                let g = *pi - pr;
+                let len = g.norm();
+                if len > rest && len > 1e-9 {
+                    *pi = pr + g * (rest / len);
+                }
             }
         }
         let r = 0.5 * spec.thickness as f32;

@@ -400,14 +400,14 @@ impl World {
             // predict its contacts 10 mm ahead (rapier's default is 0.02 mm here).
             bodies[cap].set_soft_ccd_prediction(0.01);
             let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
-            .local_frame1(Pose::from_translation(convert::vec(&Vector3::from(
-                t.bottle_anchor,
-            ))))
-            .local_frame2(Pose::from_translation(convert::vec(&Vector3::from(
-                t.cap_anchor,
-            ))))
-            .contacts_enabled(false)
-            .build();
+                .local_frame1(Pose::from_translation(convert::vec(&Vector3::from(
+                    t.bottle_anchor,
+                ))))
+                .local_frame2(Pose::from_translation(convert::vec(&Vector3::from(
+                    t.cap_anchor,
+                ))))
+                .contacts_enabled(false)
+                .build();
             thread_handle = Some(joints.insert(bottle, cap, joint, true));
             thread_state = Some(ThreadState::new(t));
         }
@@ -1003,7 +1003,9 @@ impl World {
             // Off the thread: free to turn and to rise (the lock's frame back to the axis).
             let anchor = joint.local_frame1.translation;
             joint.set_local_frame1(Pose::from_translation(anchor));
-            joint.locked_axes.remove(JointAxesMask::LIN_Z | JointAxesMask::ANG_Z);
+            joint
+                .locked_axes
+                .remove(JointAxesMask::LIN_Z | JointAxesMask::ANG_Z);
             // Resting on the last thread: it can rise, not fall back.
             joint.set_limits(JointAxis::LinZ, [0.0, 1.0]);
         }

@@ -88,7 +88,10 @@ fn still_fingers_stop_a_sliding_cap() {
         .collect();
     w.set_actuator_targets(&a);
     w.steps(500);
-    assert!(w.tip_force(1).norm() > 0.5 && w.tip_force(2).norm() > 0.5, "not pinching");
+    assert!(
+        w.tip_force(1).norm() > 0.5 && w.tip_force(2).norm() > 0.5,
+        "not pinching"
+    );
     // A push sets it sliding, then stops.
     for _ in 0..50 {
         w.push_object(CAP, Vector3::zeros(), Vector3::z() * 0.05);
@@ -103,10 +106,19 @@ fn still_fingers_stop_a_sliding_cap() {
         w.step();
         n += 1;
     }
-    assert!(!w.thread().unwrap().sliding, "still sliding 10 s after the push");
+    assert!(
+        !w.thread().unwrap().sliding,
+        "still sliding 10 s after the push"
+    );
     let a0 = w.thread().unwrap().angle;
-    assert!(a0 > 0.0 && a0 <= pushed, "turned back from {pushed} to {a0} rad");
+    assert!(
+        a0 > 0.0 && a0 <= pushed,
+        "turned back from {pushed} to {a0} rad"
+    );
     w.steps(200);
     let a1 = w.thread().unwrap().angle;
-    assert!((a1 - a0).abs() < 0.01, "still fingers kept the cap turning: {a0} -> {a1} rad in 2 s");
+    assert!(
+        (a1 - a0).abs() < 0.01,
+        "still fingers kept the cap turning: {a0} -> {a1} rad in 2 s"
+    );
 }
