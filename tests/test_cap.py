@@ -75,3 +75,18 @@ def test_bad_levels_raise_named_errors():
         gym.make("DeltaHands/CapTwist-v0", target_turns="half")
     with pytest.raises(dh.ArgumentError, match="max_episode_steps"):
         gym.make_vec("DeltaHands/CapTwist-v0", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=0)
+
+
+def test_scripted_gait_removes_the_cap_with_the_wrist():
+    from deltahands.envs.cap import time_limit
+
+    env = gym.make("DeltaHands/CapTwist-v0", remove=True, wrist=True, max_episode_steps=time_limit(remove=True))
+    pol = CapScriptedPolicy(env)
+    for seed in (1000, 1001):
+        obs, _ = env.reset(seed=seed)
+        pol.reset()
+        while True:
+            obs, _, term, trunc, info = env.step(pol(obs))
+            if term or trunc:
+                break
+        assert info["is_success"] and info["cap_released"] and info["lift"] > 0.02, info

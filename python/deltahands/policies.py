@@ -101,7 +101,9 @@ class CapScriptedPolicy:
     regrasp.
 
     It reads only the actuator positions and targets; a phase ends when every actuator is
-    within `tolerance` (m) of its target, or after `timeout` steps."""
+    within `tolerance` (m) of its target, or after `timeout` steps. With ``remove=True``,
+    ``wrist=True`` and privileged observations it also takes the cap off: once the cap's
+    turns reach the thread's release it closes on the cap and lifts the wrist."""
 
     PHASES = ("close", "twist", "open", "return")
 
@@ -126,10 +128,15 @@ class CapScriptedPolicy:
             self._plat_z = float(plat(self.closed)[:, 2].mean())
         elif control != "actuators":
             raise ValueError(f"CapScriptedPolicy drives control='actuators' or 'synergy:circle', not {control!r}")
+        self.wrist = bool(u._kwargs["wrist"])
+        layout = _slices(u.observation_layout)
+        self.remove = bool(u._kwargs["remove"]) and self.wrist and "cap_angle" in layout
+        self._turns = layout["cap_angle"].start + 2 if "cap_angle" in layout else None
+        self._level = layout["target_turns"].start
         self.reset()
 
     def reset(self):
-        self.phase, self.t = 0, 0
+        self.phase, self.t, self.lifting = 0, 0, False
 
     def _command(self, phase: int) -> np.ndarray:
         name = self.PHASES[phase]
@@ -145,9 +152,22 @@ class CapScriptedPolicy:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         pos, tgt = obs[: self.m], obs[self.m : 2 * self.m]
         self.t += 1
-        if self.t > 1 and (np.abs(pos - tgt).max() < self.tol or self.t > self.timeout):
+        reached = self.t > 1 and (np.abs(pos - tgt).max() < self.tol or self.t > self.timeout)
+        up = 0.0
+        if self.remove and not self.lifting and obs[self._turns] >= obs[self._level]:
+            # The thread has let go: grasp the cap where it is, then lift.
+            self.lifting, self.phase, self.t = True, 1, 0
+        elif self.lifting:
+            up = 1.0 if reached or self.t > self.timeout else 0.0
+        elif reached:
             self.phase, self.t = (self.phase + 1) % 4, 0
-        return self._command(self.phase)
+        out = self._command(self.phase if not self.lifting else 1)
+        if self.lifting:
+            # Closed on the cap at the end of the twist, wherever the gait was.
+            out = self.ring.actuators(self.closed, 0.5 * self.twist) if self.synergy is None else self._command(1)
+        if self.wrist:
+            out = np.concatenate([out, np.array([0.0, 0.0, up, 0.0], np.float32)])
+        return out.astype(np.float32)
 
 
 def evaluate_cap_scripted(hand: str = "paper-9", episodes: int = 100, seed: int = 1000, **env_kwargs) -> dict:

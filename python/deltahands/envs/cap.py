@@ -83,8 +83,10 @@ DOC = """
     The scripted reference gait (`deltahands.policies.CapScriptedPolicy`, paper-9) opens the
     default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 165 steps on
     average; the same with paper-12, 0 of 100 with paper-5; 100 of 100 through
-    `synergy:circle`, 135 steps). It does not cover `remove`, whose lift needs more finger height than
-    the stroke gives (use `wrist=True`).
+    `synergy:circle`, 135 steps). With `free_bottle=True` it succeeds in 10 of 10 (seeds 1000
+    to 1009); with `remove=True, wrist=True` it unscrews the cap and lifts it off with the
+    wrist in 5 of 5 (seeds 1000 to 1004, 321 to 701 steps; the stroke alone cannot lift it
+    clear).
 
     ## Version History
     - v0: first version.
