@@ -107,7 +107,7 @@ class CapScriptedPolicy:
 
     PHASES = ("close", "twist", "open", "return")
 
-    def __init__(self, env, twist: float = 0.5, squeeze: float = 0.004, gap: float = 0.003, tolerance: float = 2e-4, timeout: int = 40, cap_radius: float = 0.015):
+    def __init__(self, env, twist: float = 0.8, squeeze: float = 0.006, gap: float = 0.003, tolerance: float = 2e-4, timeout: int = 40, cap_radius: float = 0.015):
         u = env.unwrapped
         self.ring = _Ring(u.hand)
         self.m = u.hand.num_actuators

@@ -8,19 +8,18 @@
 //!   from an axial load (`F p / 2 pi`, under 2 mN m for 2 N at 4 mm) is dropped, which
 //!   makes the thread self-locking, as real bottle threads are, and keeps pressing
 //!   fingers from adding thread friction.
-//! - **Friction.** The cap's rotation is always *locked* (a rapier joint axis, solved in
-//!   both of rapier's passes) at an angle this module moves, and the lock's torque (its
-//!   impulse, read back after each step) is the torque the world applies to the cap. At
-//!   rest the angle stays; when the torque exceeds the static friction the cap breaks away
-//!   (one 10 ms step late) and slides quasi-statically: each step it turns by
-//!   `(|tau| - tau_k) dt / c`, the speed at which the applied torque balances the kinetic
+//! - **Friction.** The cap is locked (every axis, solved in both of rapier's passes) to a
+//!   kinematic nut that this module moves, so the contacts see the cap's real motion. The
+//!   torque on the cap is computed from the fingers (`World::finger_torque_on_cap`: each
+//!   touching tip's compliance spring force, stick or slip per tip) plus external pushes,
+//!   not read from rapier, whose position-correcting pass reports friction impulses that
+//!   move nothing. At rest the angle stays; when the torque exceeds the static friction the
+//!   cap breaks away (one 10 ms step late) and slides quasi-statically: each step it turns
+//!   by `(|tau| - tau_k) dt / c`, the speed at which the applied torque balances the kinetic
 //!   friction plus the viscous term `c omega` (the cap's 1e-6 kg m^2 of inertia is
-//!   neglected); when the torque falls to the kinetic friction it sticks again. Velocity
-//!   motors were tried first and fail: rapier applies contact friction in its
-//!   position-correcting pass too (the pinches need it) but joint motors only in the
-//!   velocity pass, so pinching fingers made a braked cap creep and a sliding one run on
-//!   by itself. The law is stable while `dt k / c < 2` for the fingers' torsional
-//!   stiffness `k` about the cap (about 0.3 N m/rad for four paper fingers; c = 5 mN m s).
+//!   neglected); when the torque falls to the kinetic friction it sticks again. Stable while
+//!   `dt k / c < 2` for the fingers' torsional stiffness `k` about the cap (about 0.3 N m/rad
+//!   for four paper fingers; c = 5 mN m s).
 //! - **Seat.** At angle 0 the cap is screwed home: the locked angle never goes below 0.
 //! - **Release.** After `free_turns` the thread disengages: the cap slides up the smooth
 //!   neck (x, y and tilt still held, only viscous friction, resting on the last thread
@@ -157,8 +156,11 @@ pub struct ThreadState {
     pub sliding: bool,
     /// Unwrapped angle at which the cap is locked, rad (moved by the friction law).
     pub target: f64,
-    /// Torque the lock carried in the last step, N m: what fingers and pushes applied.
+    /// Torque on the cap in the last step, N m: what fingers and pushes applied.
     pub torque: f64,
+    /// Each fingertip's friction anchor on the cap: its angle relative to the cap where it
+    /// last stuck, rad (None when not touching).
+    pub anchors: [Option<f64>; 6],
 }
 
 impl ThreadState {
@@ -172,6 +174,7 @@ impl ThreadState {
             sliding: false,
             target: 0.0,
             torque: 0.0,
+            anchors: [None; 6],
         }
     }
 }

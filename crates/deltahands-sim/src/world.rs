@@ -130,7 +130,18 @@ struct Handles {
     joints: Vec<ImpulseJointHandle>,
     objects: Vec<RigidBodyHandle>,
     object_colliders: Vec<ColliderHandle>,
-    thread: Option<ImpulseJointHandle>,
+    thread: Option<ThreadHandles>,
+}
+
+/// The bodies and joints of a screw thread: the cap locked to a kinematic "nut" that this
+/// module moves along the helix (so the solver sees the cap's real motion), and a joint
+/// between bottle and cap that only filters their contacts while the cap is on the neck
+/// (and guides it up the neck once released).
+#[derive(Clone, Copy)]
+struct ThreadHandles {
+    nut: RigidBodyHandle,
+    lock: ImpulseJointHandle,
+    neck: ImpulseJointHandle,
 }
 
 pub struct World {
@@ -150,8 +161,12 @@ pub struct World {
     tip_inertia: f64,
     /// Finger frames in the hand frame, as isometries.
     finger_isos: Vec<Isometry3<f64>>,
+    /// External torque pushed on a threaded cap for the next step (tests), N m.
+    cap_push: Vector3<f64>,
 }
 
+/// Distance a fingertip may move along the cap's surface and still stick, m.
+const CAP_SLIP: f64 = 0.0003;
 /// Angular damping of a cap off its thread, 1/s.
 const RELEASED_CAP_DAMPING: f32 = 10.0;
 /// Largest turn of a sliding cap in one physics step, rad.
@@ -399,7 +414,18 @@ impl World {
             // A released cap falling back onto the neck (0.5 m/s: 5 mm per step) must meet it:
             // predict its contacts 10 mm ahead (rapier's default is 0.02 mm here).
             bodies[cap].set_soft_ccd_prediction(0.01);
-            let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+
+            let bottle_pose = convert::na_pose(bodies[bottle].position());
+            let seat = bottle_pose * Translation3::from(Vector3::from(t.bottle_anchor));
+            let nut = bodies
+                .insert(RigidBodyBuilder::kinematic_position_based().pose(convert::pose(&seat)));
+            let lock = GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+                .local_frame2(Pose::from_translation(convert::vec(&Vector3::from(
+                    t.cap_anchor,
+                ))))
+                .build();
+            let lock = joints.insert(nut, cap, lock, true);
+            let neck = GenericJointBuilder::new(JointAxesMask::empty())
                 .local_frame1(Pose::from_translation(convert::vec(&Vector3::from(
                     t.bottle_anchor,
                 ))))
@@ -408,7 +434,8 @@ impl World {
                 ))))
                 .contacts_enabled(false)
                 .build();
-            thread_handle = Some(joints.insert(bottle, cap, joint, true));
+            let neck = joints.insert(bottle, cap, neck, true);
+            thread_handle = Some(ThreadHandles { nut, lock, neck });
             thread_state = Some(ThreadState::new(t));
         }
         // Contacts of light fingertips need much stiffer regularisation than rapier's
@@ -465,6 +492,7 @@ impl World {
             tip_inertia: params.tip_mass
                 * (Vector3::from(tip.offset).norm_squared() + 0.4 * tip.radius * tip.radius),
             finger_isos: Vec::new(),
+            cap_push: Vector3::zeros(),
         };
         world.finger_isos = (0..n)
             .map(|k| {
@@ -552,6 +580,91 @@ impl World {
             .geometry(k)
             .fk(&self.hand.finger_actuation(k, a))
             .expect("actuators stay in stroke")
+    }
+
+    /// Force finger k's compliance applies to its tip, N (world): the spring toward
+    /// `FK(measured actuators)` with its sideways part capped at the buckling force, as
+    /// the joint motors apply it (without their damping).
+    pub fn tip_spring_force(&self, k: usize) -> Vector3<f64> {
+        let a = self.actuator_positions();
+        let target = self.fk_local(k, &a);
+        let p = self.platform_in_finger(k);
+        let c = self.compliance(k);
+        let mut f = Vector3::zeros();
+        for i in 0..3 {
+            f[i] = c.axes[i] * (target[i] - p[i]);
+            if i < 2 {
+                f[i] = f[i].clamp(-c.lateral_limit, c.lateral_limit);
+            }
+        }
+        (self.palm_pose() * self.finger_iso(k)).rotation * f
+    }
+
+    /// Torque about the bottle axis that the fingertips touching the cap apply to it, N m,
+    /// updating each tip's friction anchor on the cap. A tip passes on its spring force
+    /// (quasi-static: the spring is what pushes it into what it touches). While it sticks
+    /// (it has moved less than `CAP_SLIP` along the cap's surface since it last stuck), the
+    /// spring's part along the surface, capped by Coulomb friction on its part into the cap;
+    /// once it has slid farther, kinetic friction in the direction it slides, and the anchor
+    /// is dragged along.
+    fn finger_torque_on_cap(
+        &self,
+        spec: &crate::thread::ThreadSpec,
+        anchors: &mut [Option<f64>; 6],
+        cap_angle: f64,
+    ) -> f64 {
+        let cap = self.object_pose(spec.cap);
+        let axis = cap.rotation * Vector3::z();
+        let c = cap.translation.vector;
+        let r_tip = self.hand.spec().tip.radius;
+        let cap_c = &self.s.colliders[self.h.object_colliders[spec.cap]];
+        let mu = (cap_c.friction() as f64).min(self.params.tip_friction);
+        let Some(cy) = cap_c.shape().as_cylinder() else {
+            return 0.0;
+        };
+        let (radius, half) = (cy.radius as f64, cy.half_height as f64);
+        let bottle = self.object_pose(spec.bottle);
+        let mut tau = 0.0;
+        for (k, anchor) in anchors.iter_mut().enumerate().take(self.hand.num_fingers()) {
+            let d = self.tip_position(k) - c;
+            let along = d.dot(&axis);
+            let radial = d - axis * along;
+            let rho = radial.norm();
+            let f = self.tip_spring_force(k);
+            let n = if rho > 1e-9 {
+                radial / rho
+            } else {
+                Vector3::x()
+            };
+            let press = -f.dot(&n);
+            // Touching the cap's side (within 1 mm), at its height, pressing.
+            if rho < 1e-9
+                || (rho - radius - r_tip).abs() > 0.001
+                || along.abs() > half + 0.5 * r_tip
+                || press <= 0.0
+            {
+                *anchor = None;
+                continue;
+            }
+            let t = axis.cross(&n);
+            // The tip's angle on the cap, in the bottle's frame, relative to the cap's turn.
+            let local = bottle.rotation.inverse() * n;
+            let rel = local.y.atan2(local.x) - cap_angle;
+            let ft = match *anchor {
+                Some(a) if (wrap(rel - a) * radius).abs() > CAP_SLIP => {
+                    let dir = wrap(rel - a).signum();
+                    *anchor = Some(rel - dir * CAP_SLIP / radius);
+                    mu * press * dir
+                }
+                Some(_) => f.dot(&t).clamp(-mu * press, mu * press),
+                None => {
+                    *anchor = Some(rel);
+                    f.dot(&t).clamp(-mu * press, mu * press)
+                }
+            };
+            tau += radius * ft;
+        }
+        tau
     }
 
     /// Compliance of finger k where its platform is now.
@@ -804,6 +917,9 @@ impl World {
     /// Apply an external force (N) and torque (N m), world frame, to object i for the
     /// next step only.
     pub fn push_object(&mut self, i: usize, force: Vector3<f64>, torque: Vector3<f64>) {
+        if self.s.thread.is_some_and(|t| t.spec.cap == i) {
+            self.cap_push = torque;
+        }
         let b = &mut self.s.bodies[self.h.objects[i]];
         b.reset_forces(true);
         b.reset_torques(true);
@@ -943,7 +1059,7 @@ impl World {
         }
         let spec = t.spec;
         let dt = self.params.schedule.dt;
-        // The torque the lock carried last step is what the world applied to the cap.
+        // The torque the fingers and any push applied to the cap last step.
         let tau = t.torque;
         if !t.sliding && tau.abs() > spec.static_torque {
             t.sliding = true;
@@ -962,11 +1078,26 @@ impl World {
         }
         // The seat: screwed home at 0, it does not turn closed.
         t.target = t.target.max(0.0);
+        // The nut carries the cap along the helix; as a kinematic body it has the velocity
+        // of this motion, which the contacts with the fingers see.
         let lift = spec.lift_at(t.target);
-        let anchor = convert::vec(&(Vector3::from(spec.bottle_anchor) + Vector3::z() * lift));
-        let rot = Rotation::from_rotation_z(t.target as f32);
-        let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
-        joint.set_local_frame1(Pose::from_parts(anchor, rot));
+        let bottle = convert::na_pose(self.s.bodies[self.h.objects[spec.bottle]].position());
+        let nut = bottle
+            * Translation3::from(Vector3::from(spec.bottle_anchor) + Vector3::z() * lift)
+            * UnitQuaternion::from_euler_angles(0.0, 0.0, t.target);
+        self.s.bodies[h.nut].set_next_kinematic_position(convert::pose(&nut));
+
+        // A free-standing bottle feels the reaction of what holds the cap (one step late).
+        if self.s.bodies[self.h.objects[spec.bottle]].is_dynamic() {
+            let j = self.s.joints.get(h.lock).expect("thread lock");
+            let k = self.integration.num_solver_iterations as f32 / (2.0 * dt as f32);
+            let rot = convert::quat(&nut.rotation);
+            let f = rot * Vector::new(j.impulses[0], j.impulses[1], j.impulses[2]) * k;
+            let tq = rot * Vector::new(j.impulses[3], j.impulses[4], j.impulses[5]) * k;
+            let b = &mut self.s.bodies[self.h.objects[spec.bottle]];
+            b.add_force_at_point(f, convert::vec(&nut.translation.vector), true);
+            b.add_torque(tq, true);
+        }
     }
 
     /// After a step: unwrap the cap angle and move through the thread's phases.
@@ -983,12 +1114,21 @@ impl World {
         let qb = convert::na_quat(*bottle.rotation());
         let qc = convert::na_quat(*cap.rotation());
         let tw = twist(&qb, &qc);
-        // The lock's torque about the axis. rapier keeps the impulse of the last of its
-        // `solver_iterations` substeps, summed over that substep's two passes (solve and
-        // relax), hence the 2; a test checks the reading against a known torque.
+        // The torque on the cap: the fingers' (from their compliance springs, not from
+        // rapier's contact or joint impulses, whose position-correcting pass reports
+        // friction that moves nothing) plus any external push.
+        let pushed = self.cap_push.dot(&crate::thread::axis(&qb));
+        self.cap_push = Vector3::zeros();
+        let (mut anchors, cap_angle) = self.s.thread.as_ref().map_or(([None; 6], 0.0), |t| {
+            (t.anchors, t.angle + wrap(tw - t.last_twist))
+        });
+        let fingers = self.finger_torque_on_cap(&spec, &mut anchors, cap_angle);
+        let Some(t) = &mut self.s.thread else {
+            return;
+        };
+        t.anchors = anchors;
         t.torque = if t.phase == ThreadPhase::Engaged {
-            let j = self.s.joints.get(h).expect("thread joint");
-            j.impulses[5] as f64 * self.integration.num_solver_iterations as f64 / (2.0 * dt)
+            fingers + pushed
         } else {
             0.0
         };
@@ -999,15 +1139,21 @@ impl World {
         if t.phase == ThreadPhase::Engaged && t.angle >= spec.release_angle() {
             t.phase = ThreadPhase::Released;
             t.sliding = false;
-            let joint = &mut self.s.joints.get_mut(h, false).expect("thread joint").data;
-            // Off the thread: free to turn and to rise (the lock's frame back to the axis).
-            let anchor = joint.local_frame1.translation;
-            joint.set_local_frame1(Pose::from_translation(anchor));
-            joint
-                .locked_axes
-                .remove(JointAxesMask::LIN_Z | JointAxesMask::ANG_Z);
-            // Resting on the last thread: it can rise, not fall back.
-            joint.set_limits(JointAxis::LinZ, [0.0, 1.0]);
+            // Off the thread: the nut lets go; the neck guides the cap (x, y and tilt held),
+            // free to turn and to rise, resting on the last thread.
+            self.s
+                .joints
+                .get_mut(h.lock, true)
+                .expect("thread lock")
+                .data
+                .locked_axes = JointAxesMask::empty();
+            let joint = &mut self.s.joints.get_mut(h.neck, true).expect("neck").data;
+            joint.locked_axes = JointAxesMask::LIN_X
+                | JointAxesMask::LIN_Y
+                | JointAxesMask::ANG_X
+                | JointAxesMask::ANG_Y;
+            let lift = spec.lift_at(spec.release_angle()) as f32;
+            joint.set_limits(JointAxis::LinZ, [lift, 1.0]);
         }
         if t.phase == ThreadPhase::Released {
             let lift = {
@@ -1019,7 +1165,7 @@ impl World {
             };
             if lift > spec.lift_at(spec.release_angle()) + spec.skirt {
                 t.phase = ThreadPhase::Free;
-                let joint = &mut self.s.joints.get_mut(h, true).expect("thread joint").data;
+                let joint = &mut self.s.joints.get_mut(h.neck, true).expect("neck").data;
                 joint.locked_axes = JointAxesMask::empty();
                 joint.limit_axes = JointAxesMask::empty();
                 joint.motor_axes = JointAxesMask::empty();

@@ -149,8 +149,8 @@ fn one_turn_lifts_one_pitch_and_the_cap_comes_free() {
 }
 
 #[test]
-fn lock_reads_the_torque_it_holds() {
-    // The breakaway uses the static lock's torque: it must read what is applied.
+fn the_thread_reads_the_torque_applied() {
+    // The breakaway uses the torque on the cap: an external push must read as applied.
     for it in [1usize, 4, 8] {
         let mut t = ThreadSpec::new(0, 1, [0.0; 3], [0.0; 3]);
         t.static_torque = 0.05;

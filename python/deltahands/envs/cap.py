@@ -65,8 +65,8 @@ DOC = """
     when the thread has let go and the cap's bottom is 10 mm clear of the neck); terminated when
     the free bottle tilts more than 0.5 rad (`info["bottle_fallen"]`). Truncated at the time
     limit: 1.5 times what the scripted gait needs (the slowest of 100 seeds), registered as
-    501 steps (25 s) for the default half turn. Other levels need their own, given by
-    `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 272, 1: 960, remove: 1509):
+    450 steps (22.5 s) for the default half turn. Other levels need their own, given by
+    `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 248, 1: 855, remove: 1350):
     pass it as `max_episode_steps` (to `gymnasium.make`, where it is the `TimeLimit` wrapper,
     or to `make_vec`, where the Rust batch truncates); a vector env built directly with
     `max_episode_steps=None` uses it. A physics error truncates the episode with zero reward
@@ -81,12 +81,12 @@ DOC = """
     `render_mode` (None or `"rgb_array"`). Unknown arguments raise `ArgumentError`.
 
     The scripted reference gait (`deltahands.policies.CapScriptedPolicy`, paper-9) opens the
-    default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 165 steps on
+    default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 200 steps on
     average; the same with paper-12, 0 of 100 with paper-5; 100 of 100 through
-    `synergy:circle`, 135 steps). With `free_bottle=True` it succeeds in 10 of 10 (seeds 1000
-    to 1009); with `remove=True, wrist=True` it unscrews the cap and lifts it off with the
-    wrist in 5 of 5 (seeds 1000 to 1004, 321 to 701 steps; the stroke alone cannot lift it
-    clear).
+    `synergy:circle`, 196 steps). With `free_bottle=True` it succeeds in 6 of 10 (seeds 1000
+    to 1009: the bottle turns with the cap); with `remove=True, wrist=True` it unscrews the
+    cap and lifts it off with the wrist in 5 of 5 (seeds 1000 to 1004, 444 to 668 steps; the
+    stroke alone cannot lift it clear).
 
     ## Version History
     - v0: first version.

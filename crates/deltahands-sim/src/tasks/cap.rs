@@ -101,9 +101,9 @@ pub struct CapConfig {
 
 /// Control steps the scripted gait needs per turn on the default cap, and for its first
 /// grasp: a fit to the slowest of 100 seeded episodes at 0.25, 0.5 and 1 turn (paper-9;
-/// 180, 335 and 639 steps; see the README).
-pub const SCRIPTED_STEPS_PER_TURN: f64 = 612.0;
-pub const SCRIPTED_STEPS_FIRST_GRASP: f64 = 28.0;
+/// 159, 298 and 550 steps; see the README).
+pub const SCRIPTED_STEPS_PER_TURN: f64 = 540.0;
+pub const SCRIPTED_STEPS_FIRST_GRASP: f64 = 30.0;
 
 impl CapConfig {
     pub fn new(hand: Hand) -> CapConfig {
