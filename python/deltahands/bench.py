@@ -1,9 +1,10 @@
 """Env throughput: ``python -m deltahands.bench [--task cube|cap] [--quick]``.
 
 For 1, 16, 64 and 256 envs on 1 thread and on all threads, the task's env steps/s with
-random actions (episodes end and reset as early in training) and holding the object (the
-cube held still in its reset grasp; the cap pinched by the closed fingers: the situation of
-the ceiling's scene), beside the physics-only ceiling of the same schedule (worlds of that
+uniform random actions (absolute targets: the worst case), policy-like actions (delta mode,
+Gaussian with std exp(-1), what a fresh PPO policy of the shipped configs sends) and holding
+the object (the cube held still in its reset grasp; the cap pinched by the closed fingers:
+the situation of the ceiling's scene), beside the physics-only ceiling of the same schedule (worlds of that
 held scene stepped with no task logic);
 then PPO's steps/s with this env against the same PPO on a zero-cost env of equal spaces.
 """
@@ -38,17 +39,22 @@ def _hold(env, task):
 
 
 def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9", actions: str = "random", task: str = "cube") -> float:
-    """Env steps/s with `actions="random"` (uniform, so episodes end and reset as early in
-    training) or `"hold"` (the object held as in the physics-only ceiling's scene: the cube
-    in its reset grasp, the cap pinched)."""
-    env = gym.make_vec(ENV_IDS[task], num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads)
+    """Env steps/s with `actions="random"` (uniform in [-1, 1], absolute targets: the worst
+    case, fingers jumping every step), `"policy"` (what a fresh PPO policy of the shipped
+    configs sends: delta actions, Gaussian with std exp(-1)), or `"hold"` (the object held as
+    in the physics-only ceiling's scene: the cube in its reset grasp, the cap pinched)."""
+    mode = "delta" if actions == "policy" else "absolute"
+    env = gym.make_vec(ENV_IDS[task], num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads, action_mode=mode)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
     hold = _hold(env, task)
-    acts = [rng.uniform(-1, 1, env.action_space.shape).astype(np.float32) for _ in range(16)]
+    if actions == "policy":
+        acts = [np.clip(rng.normal(0, np.exp(-1), env.action_space.shape), -1, 1).astype(np.float32) for _ in range(16)]
+    else:
+        acts = [rng.uniform(-1, 1, env.action_space.shape).astype(np.float32) for _ in range(16)]
     n, t0, k = 0, time.perf_counter(), 0
     while time.perf_counter() - t0 < seconds:
-        obs, *_ = env.step(acts[k % 16] if actions == "random" else hold(obs))
+        obs, *_ = env.step(hold(obs) if actions == "hold" else acts[k % 16])
         n += num_envs
         k += 1
     return n / (time.perf_counter() - t0)
@@ -121,13 +127,14 @@ def main(argv=None):
     secs = 0.5 if args.quick else 3.0
     task = args.task
     print(f"machine: {platform.processor() or platform.machine()}, {cores} cores; {task} task, paper-9 hand, 20 Hz (5 x 10 ms physics steps)")
-    print(f"{'envs':>5} {'threads':>7} {'random actions':>15} {'holding the ' + task:>17} {'physics ceiling':>16} {'share (hold)':>13}")
+    print(f"{'envs':>5} {'threads':>7} {'random actions':>15} {'policy-like':>12} {'holding the ' + task:>17} {'physics ceiling':>16} {'share (hold)':>13}")
     for n in (1, 16, 64, 256):
         for th in sorted({1, cores}):
             r = env_rate(n, th, secs, task=task)
+            pl = env_rate(n, th, secs, actions="policy", task=task)
             h = env_rate(n, th, secs, actions="hold", task=task)
             c = ceiling(n, th, task=task)
-            print(f"{n:>5} {th:>7} {r:>15.0f} {h:>17.0f} {c:>16.0f} {h / c:>13.0%}")
+            print(f"{n:>5} {th:>7} {r:>15.0f} {pl:>12.0f} {h:>17.0f} {c:>16.0f} {h / c:>13.0%}")
     if not args.no_ppo:
         ppo, free = ppo_rates(64, 8_192 if args.quick else 65_536, task=task)
         env_share = (1 / ppo - 1 / free) / (1 / ppo)
