@@ -91,6 +91,39 @@ def _enjoy(args) -> int:
     return 0
 
 
+def _benchmark(args) -> int:
+    from .benchmark import run_suite
+
+    out = args.out
+    if out is None:
+        from .benchmark import load_suite
+
+        out = os.path.join("runs", f"benchmark_{load_suite(args.suite)['name']}")
+    r = run_suite(args.suite, out, tasks=args.tasks, progress=not args.no_progress, random_actions=not args.no_random_actions)
+    print(f"trained {len(r['trained'])} runs, {len(r['skipped'])} were finished before, {len(r['failed'])} failed; results in {out}")
+    for task, why in r["skipped_tasks"].items():
+        print(f"skipped task {task!r}: {why}")
+    for key, why in r["failed"].items():
+        print(f"failed run {key}: {why}")
+    if not args.no_report and (r["trained"] or r["skipped"]):
+        from .report import write_report
+
+        rep = write_report(out)
+        print(f"report: {rep['report']}")
+    return 1 if r["failed"] else 0
+
+
+def _report(args) -> int:
+    from .report import write_report
+
+    rep = write_report(args.results_dir, args.out)
+    print(rep["markdown"].split("\n## How to read it")[0])
+    print(f"report: {rep['report']}; figures: {', '.join(rep['figures'])}")
+    if rep["missing"]:
+        print("cells with no finished run yet: " + ", ".join(f"{t} {s}" for t, s in rep["missing"]))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -117,6 +150,18 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--run-dir", help="output directory (default runs/<task>-<hand>-<control>-s<seed>)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)
+    b = sub.add_parser("benchmark", help="run a suite of PPO runs (tasks x action spaces x seeds), resuming where it stopped")
+    b.add_argument("suite", help="suite YAML (training/suites/paper.yaml) or a name in training/suites/ (smoke, paper)")
+    b.add_argument("--out", help="results directory (default runs/benchmark_<suite name>); finished runs in it are skipped")
+    b.add_argument("--tasks", nargs="+", metavar="TASK", help="run only these tasks of the suite (train task names: cube cap cloth)")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b.add_argument("--no-random-actions", action="store_true", help="skip the training-free random-action measure")
+    b.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    b.set_defaults(func=_benchmark)
+    r = sub.add_parser("report", help="the Markdown table and PNG figures of a benchmark results directory")
+    r.add_argument("results_dir")
+    r.add_argument("--out", help="output directory (default RESULTS_DIR/report)")
+    r.set_defaults(func=_report)
     e = sub.add_parser("enjoy", help="replay a trained policy, optionally to a GIF or MP4")
     e.add_argument("run_dir")
     e.add_argument("--episodes", type=int, default=3)

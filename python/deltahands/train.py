@@ -147,7 +147,10 @@ def _summary_metrics(env_id, m):
     return {"final_turns": m["turns"], "quarter_turn_rate": m["quarter_turn_rate"]}
 
 
-def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) -> dict:
+def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, callback=None) -> dict:
+    """Train PPO as `cfg` says into `run_dir` and return the summary. `callback`: an extra
+    SB3 callback (or list of them) run after the evaluation callback (the benchmark's
+    suite-wide progress bar uses it); None changes nothing."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -184,7 +187,10 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0) 
             return True
 
     t0 = time.time()
-    model.learn(int(cfg["total_timesteps"]), callback=Evaluate(), progress_bar=progress_bar)
+    callbacks = Evaluate()
+    if callback is not None:
+        callbacks = [callbacks] + (list(callback) if isinstance(callback, (list, tuple)) else [callback])
+    model.learn(int(cfg["total_timesteps"]), callback=callbacks, progress_bar=progress_bar)
     wall = time.time() - t0
     s, d, metrics = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"], detail=True)
     curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, key: d, "wall_time": wall})

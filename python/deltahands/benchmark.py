@@ -1,0 +1,604 @@
+"""``deltahands benchmark SUITE``: tasks x action spaces x seeds of PPO from a YAML suite.
+
+A suite (``training/suites/paper.yaml``, ``training/suites/smoke.yaml``) lists tasks, each
+with its shipped training config (the one ``deltahands train --task NAME`` uses), a step
+budget, config overrides shared by all its runs (evaluation frequency; the smoke suite also
+shrinks PPO) and its action spaces (``hand`` and ``control`` env arguments); seeds apply to
+every cell. Every run trains with :func:`deltahands.train.train` (``torch.set_num_threads(1)``,
+runs one after another in this process) into its own folder ``OUT/runs/TASK/SPACE/sSEED``:
+``config.yaml``, ``meta.json`` (seed, git commit, package versions, machine), ``eval.csv``
+(the learning curve), ``progress.csv``, ``model.zip``, ``vecnormalize.pkl`` and, last,
+``summary.json``. A run is finished when its ``summary.json`` exists (and parses): a rerun
+skips finished runs and restarts unfinished ones from scratch, so a killed suite resumes
+where it stopped. Before training, each cell's training-free random-action measure is
+written to ``OUT/random_actions/TASK/SPACE.json``.
+
+Tasks whose env id is not registered in this install (an env still being built) or that
+:mod:`deltahands.train` cannot train yet are skipped with the reason printed and written to
+``OUT/status.json``; ``tasks=[...]`` (``--tasks``) runs a subset.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from importlib import metadata, resources
+
+import numpy as np
+import yaml
+
+from .errors import ArgumentError, ConfigError
+
+SUITE_KEYS = {"name", "description", "seeds", "random_actions", "tasks"}
+TASK_KEYS = {"task", "name", "env_id", "config", "timesteps", "set", "seeds", "random_actions", "action_spaces"}
+SPACE_KEYS = {"name", "hand", "control", "group", "env"}
+RANDOM_KEYS = {"samples", "sequence", "hold_steps", "seed"}
+#: Defaults of the random-action measure: 256 sequences of 2 uniformly random absolute
+#: actions, each held for 30 env steps (1.5 s, time for the 15 mm/s servos to get there).
+RANDOM_DEFAULTS = {"samples": 256, "sequence": 2, "hold_steps": 30, "seed": 0}
+#: Written into every results folder: the large binary files stay out of git.
+GITIGNORE = "# written by deltahands benchmark: keep the large binaries out of git\nmodel.zip\nvecnormalize.pkl\nevents.out.tfevents.*\n"
+
+
+def slug(name: str) -> str:
+    """A folder name for an action space name (`synergy:circle` -> `synergy_circle`)."""
+    return name.replace(":", "_").replace("/", "_").replace(" ", "_")
+
+
+@dataclass
+class Run:
+    task: str  # the train task name (cube, cap, cloth)
+    label: str  # the task's row name (CubeReposition)
+    space: str  # the action space's row name (paper-9, synergy:circle)
+    group: str  # what compares across tasks (synergy:circle and synergy:square are both "synergy")
+    seed: int
+    cfg: dict
+    run_dir: str
+    steps: int = 0  # env steps the run will take (the budget rounded up to whole rollouts)
+
+    @property
+    def key(self) -> str:
+        return f"{self.task}/{slug(self.space)}/s{self.seed}"
+
+
+@dataclass
+class Plan:
+    suite: dict
+    out: str
+    runs: list = field(default_factory=list)
+    cells: list = field(default_factory=list)  # (task entry, space entry, cfg of seed 0)
+    skipped: dict = field(default_factory=dict)  # task -> reason
+
+
+# ---------------------------------------------------------------------------------------
+# Suites
+
+
+def find_suite(path: str) -> str:
+    """`path` itself, or `training/suites/NAME.yaml` (from the working directory or the
+    repository of this package) for a bare name such as `smoke`."""
+    if os.path.isfile(path):
+        return path
+    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    for base in (os.getcwd(), repo):
+        for cand in (os.path.join(base, "training", "suites", path), os.path.join(base, "training", "suites", f"{path}.yaml")):
+            if os.path.isfile(cand):
+                return cand
+    raise ArgumentError(f"argument `suite`: no such file {path!r} (nor training/suites/{path}.yaml)")
+
+
+def _check_keys(where, d, allowed, problems):
+    if not isinstance(d, dict):
+        problems.append(f"{where}: expected a mapping, got {type(d).__name__}")
+        return False
+    for k in d:
+        if k not in allowed:
+            problems.append(f"{where}.{k}: unknown key; allowed: {', '.join(sorted(allowed))}")
+    return True
+
+
+def load_suite(path: str) -> dict:
+    """The suite at `path`, validated (every problem reported at once, with its field)."""
+    path = find_suite(path)
+    with open(path) as f:
+        suite = yaml.safe_load(f)
+    problems: list[str] = []
+    if not _check_keys("suite", suite, SUITE_KEYS, problems):
+        raise ConfigError(f"{path}: " + "; ".join(problems))
+    for k in ("name", "seeds", "tasks"):
+        if k not in suite:
+            problems.append(f"suite.{k}: missing")
+    seeds = suite.get("seeds", [])
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        problems.append(f"suite.seeds: expected a non-empty list of integers, got {seeds!r}")
+    _check_keys("suite.random_actions", suite.get("random_actions", {}), RANDOM_KEYS, problems)
+    tasks = suite.get("tasks", [])
+    if not isinstance(tasks, list) or not tasks:
+        problems.append("suite.tasks: expected a non-empty list")
+        tasks = []
+    names = set()
+    for i, t in enumerate(tasks):
+        w = f"tasks[{i}]"
+        if not _check_keys(w, t, TASK_KEYS, problems):
+            continue
+        for k in ("task", "name", "env_id", "timesteps", "action_spaces"):
+            if k not in t:
+                problems.append(f"{w}.{k}: missing")
+        if t.get("task") in names:
+            problems.append(f"{w}.task: {t.get('task')!r} listed twice")
+        names.add(t.get("task"))
+        ts = t.get("timesteps")
+        if ts is not None and (not isinstance(ts, int) or isinstance(ts, bool) or ts < 1):
+            problems.append(f"{w}.timesteps: expected an integer >= 1, got {ts!r}")
+        if "seeds" in t and (not isinstance(t["seeds"], list) or not t["seeds"]):
+            problems.append(f"{w}.seeds: expected a non-empty list of integers")
+        if not isinstance(t.get("set", {}), dict):
+            problems.append(f"{w}.set: expected a mapping of dotted config keys to values")
+        _check_keys(f"{w}.random_actions", t.get("random_actions", {}), RANDOM_KEYS, problems)
+        spaces = t.get("action_spaces", [])
+        if not isinstance(spaces, list) or not spaces:
+            problems.append(f"{w}.action_spaces: expected a non-empty list")
+            continue
+        seen = set()
+        for j, s in enumerate(spaces):
+            ws = f"{w}.action_spaces[{j}]"
+            if not _check_keys(ws, s, SPACE_KEYS, problems):
+                continue
+            if "hand" not in s:
+                problems.append(f"{ws}.hand: missing")
+            n = space_name(s)
+            if n in seen:
+                problems.append(f"{ws}: action space {n!r} listed twice")
+            seen.add(n)
+    if problems:
+        raise ConfigError(f"{path}: " + "; ".join(problems))
+    suite["_path"] = os.path.abspath(path)
+    return suite
+
+
+def space_name(s: dict) -> str:
+    """An action space's row name: its `name`, else the hand for actuators, else the control."""
+    if s.get("name"):
+        return str(s["name"])
+    control = s.get("control", "actuators")
+    return str(s.get("hand")) if control == "actuators" else str(control)
+
+
+def _config_text(entry: dict, suite_path: str) -> str | None:
+    """The task's shipped config: `TASK_CONFIGS[task]`, else the file named by `config` in
+    the package's configs, beside the suite, in training/configs or as a path."""
+    from .train import TASK_CONFIGS
+
+    name = TASK_CONFIGS.get(entry["task"], entry.get("config"))
+    if name is None:
+        return None
+    pkg = resources.files("deltahands.configs").joinpath(name)
+    if pkg.is_file():
+        return pkg.read_text()
+    here = os.path.dirname(suite_path)
+    for cand in (name, os.path.join(here, name), os.path.join(here, "..", "configs", name)):
+        if os.path.isfile(cand):
+            with open(cand) as f:
+                return f.read()
+    return None
+
+
+def _unavailable(entry: dict, suite_path: str) -> str | None:
+    """Why a task cannot run in this install, or None."""
+    import gymnasium as gym
+
+    import deltahands  # noqa: F401  (registers the DeltaHands ids)
+
+    env_id = entry["env_id"]
+    if env_id not in gym.registry:
+        return f"{env_id} is not registered in this install (its env is not built yet?)"
+    from . import train as tr
+
+    name = env_id.split("/")[-1]
+    if name not in tr.TASK_METRICS:
+        return f"deltahands.train has no training metrics for {name} (TASK_METRICS) yet"
+    if _config_text(entry, suite_path) is None:
+        return f"no shipped training config for task {entry['task']!r} (TASK_CONFIGS or {entry.get('config')!r})"
+    return None
+
+
+def _set(cfg: dict, key: str, value):
+    node = cfg
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value
+
+
+def run_config(entry: dict, space: dict, seed: int, suite_path: str) -> dict:
+    """The config of one run: the task's shipped config, the suite's overrides, the step
+    budget, the action space (env.hand, env.control, env extras) and the seed."""
+    cfg = yaml.safe_load(_config_text(entry, suite_path))
+    for k, v in (entry.get("set") or {}).items():
+        _set(cfg, k, copy.deepcopy(v))
+    cfg["total_timesteps"] = int(entry["timesteps"])
+    cfg["env_id"] = entry["env_id"]
+    env = cfg.setdefault("env", {})
+    env["hand"] = space["hand"]
+    env["control"] = space.get("control", "actuators")
+    env.update(copy.deepcopy(space.get("env") or {}))
+    cfg["seed"] = int(seed)
+    return yaml.safe_load(yaml.safe_dump(cfg))  # plain types, as config.yaml stores it
+
+
+def rollout_steps(cfg: dict) -> int:
+    """Env steps PPO takes for `total_timesteps`: whole rollouts of n_steps x num_envs."""
+    batch = int(cfg["ppo"].get("n_steps", 2048)) * int(cfg["num_envs"])
+    return int(math.ceil(int(cfg["total_timesteps"]) / batch) * batch)
+
+
+def plan(suite: dict, out: str, tasks=None) -> Plan:
+    """Every run of the suite (restricted to `tasks`, train task names), skipping tasks that
+    cannot run here (with the reason)."""
+    names = [t["task"] for t in suite["tasks"]]
+    if tasks:
+        unknown = [t for t in tasks if t not in names]
+        if unknown:
+            raise ArgumentError(f"argument `tasks`: {', '.join(map(repr, unknown))} not in suite {suite['name']!r}; allowed: {', '.join(names)}")
+    p = Plan(suite=suite, out=out)
+    order = []
+    for ti, entry in enumerate(suite["tasks"]):
+        if tasks and entry["task"] not in tasks:
+            continue
+        why = _unavailable(entry, suite["_path"])
+        if why:
+            p.skipped[entry["task"]] = why
+            continue
+        seeds = entry.get("seeds", suite["seeds"])
+        for si, space in enumerate(entry["action_spaces"]):
+            name = space_name(space)
+            p.cells.append((entry, space, run_config(entry, space, seeds[0], suite["_path"])))
+            for k, seed in enumerate(seeds):
+                cfg = run_config(entry, space, seed, suite["_path"])
+                d = os.path.join(out, "runs", entry["task"], slug(name), f"s{seed}")
+                order.append(((k, ti, si), Run(entry["task"], entry["name"], name, space.get("group", name), int(seed), cfg, d, rollout_steps(cfg))))
+    # Seed by seed: a suite stopped half-way has every cell's first seeds.
+    p.runs = [r for _, r in sorted(order, key=lambda x: x[0])]
+    return p
+
+
+def finished(run_dir: str) -> bool:
+    """A run is finished when its summary.json exists and parses (train writes it last)."""
+    try:
+        with open(os.path.join(run_dir, "summary.json")) as f:
+            json.load(f)
+        return os.path.isfile(os.path.join(run_dir, "eval.csv"))
+    except (OSError, ValueError):
+        return False
+
+
+# ---------------------------------------------------------------------------------------
+# Provenance
+
+
+def git_commit(path: str | None = None) -> dict:
+    """The git commit of the repository holding this package (or `path`), and whether the
+    working tree had uncommitted changes."""
+    here = path or os.path.dirname(os.path.abspath(__file__))
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here, capture_output=True, text=True, timeout=10, check=True).stdout
+        return {"commit": commit, "dirty": bool(status.strip())}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": "unknown", "dirty": None}
+
+
+PACKAGES = ["deltahands", "numpy", "scipy", "torch", "stable-baselines3", "gymnasium", "matplotlib", "pyyaml", "tqdm"]
+
+
+def versions() -> dict:
+    out = {"python": platform.python_version()}
+    for p in PACKAGES:
+        try:
+            out[p] = metadata.version(p)
+        except metadata.PackageNotFoundError:
+            out[p] = None
+    return out
+
+
+def machine() -> dict:
+    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
+
+
+def _action_dim(cfg: dict) -> int:
+    import gymnasium as gym
+
+    v = gym.make_vec(cfg["env_id"], num_envs=1, vectorization_mode="vector_entry_point", num_threads=1, **cfg.get("env", {}))
+    n = int(v.single_action_space.shape[0])
+    v.close()
+    return n
+
+
+# ---------------------------------------------------------------------------------------
+# The training-free measure: random action sequences that reach a useful contact state
+
+
+class UsefulStateUnavailable(Exception):
+    """The env does not (yet) expose what its useful-state test reads."""
+
+
+def _slices(layout):
+    out, i = {}, 0
+    for name, n, _ in layout:
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+def _cube_held(venv, obs, info):
+    """A stable grasp: the cube not dropped (the episode still on), still (under 1 cm/s and
+    0.5 rad/s) and touched by at least two fingertips (contact force over 0.05 N)."""
+    sl = _slices(venv.observation_layout)
+    if "cube_velocity" not in sl or "fingertip_forces" not in sl:
+        raise UsefulStateUnavailable("needs the privileged observations (cube_velocity, fingertip_forces)")
+    n = obs.shape[0]
+    vel = obs[:, sl["cube_velocity"]]
+    tips = np.linalg.norm(obs[:, sl["fingertip_forces"]].reshape(n, venv.hand.num_fingers, 3), axis=-1)
+    return (np.linalg.norm(vel[:, :3], axis=1) < 0.01) & (np.linalg.norm(vel[:, 3:], axis=1) < 0.5) & ((tips > 0.05).sum(axis=1) >= 2)
+
+
+def _cap_all_fingers(venv, obs, info):
+    """Every fingertip touching the cap (`info["contacts"]` equals the number of fingers)."""
+    if "contacts" not in venv.info_keys:
+        raise UsefulStateUnavailable("the env's info has no `contacts`")
+    return np.asarray(info["contacts"]) >= venv.hand.num_fingers
+
+
+def _cloth_pinched(venv, obs, info):
+    """The cloth pinched between fingertips (`info["pinched"]`, true or a count >= 1): the
+    hook for the cloth task, whose env provides that key."""
+    if "pinched" not in venv.info_keys:
+        raise UsefulStateUnavailable(f"the env's info has no `pinched` (info keys: {', '.join(venv.info_keys)})")
+    return np.asarray(info["pinched"]).astype(float) >= 1
+
+
+#: Per task (env id name): (what counts as a useful contact state, its test
+#: `(vector env, last observations, last info) -> bool per env`).
+USEFUL_STATES = {
+    "CubeReposition-v0": ("cube held in a stable grasp (not dropped, still, >= 2 fingertips in contact)", _cube_held),
+    "CapTwist-v0": ("every fingertip touching the cap", _cap_all_fingers),
+    "ClothFold-v0": ("cloth pinched between fingertips (info['pinched'])", _cloth_pinched),
+}
+
+
+def random_action_measure(env_id: str, env_kwargs: dict, samples: int = 256, sequence: int = 2, hold_steps: int = 30, seed: int = 0) -> dict:
+    """Training-free: the fraction of `samples` random action sequences (`sequence` actions
+    drawn uniformly in the action box, absolute targets, each held for `hold_steps` env
+    steps, from the task's start state) that end in the task's useful contact state
+    (`USEFUL_STATES`). An episode that ends before the sequence does counts as a failure.
+    Returns counts, the fraction with a 95% Wilson interval, and the state's description."""
+    import gymnasium as gym
+
+    name = env_id.split("/")[-1]
+    if name not in USEFUL_STATES:
+        return {"available": False, "reason": f"no useful-state test for {name} (deltahands.benchmark.USEFUL_STATES)"}
+    desc, test = USEFUL_STATES[name]
+    kw = dict(env_kwargs)
+    kw["action_mode"] = "absolute"
+    venv = gym.make_vec(env_id, num_envs=int(samples), vectorization_mode="vector_entry_point", **kw)
+    try:
+        obs, _ = venv.reset(seed=int(seed))
+        rng = np.random.default_rng(int(seed))
+        alive = np.ones(venv.num_envs, bool)
+        shape = venv.action_space.shape
+        info = {}
+        t0 = time.perf_counter()
+        for _ in range(int(sequence)):
+            a = rng.uniform(-1.0, 1.0, shape).astype(np.float32)
+            for _ in range(int(hold_steps)):
+                obs, _, term, trunc, info = venv.step(a)
+                alive &= ~(term | trunc)
+        try:
+            ok = alive & test(venv, obs, info)
+        except UsefulStateUnavailable as e:
+            return {"available": False, "reason": f"{env_id}: {e}", "state": desc}
+        k, n = int(ok.sum()), int(venv.num_envs)
+        lo, hi = wilson(k, n)
+        return {
+            "available": True,
+            "state": desc,
+            "useful": k,
+            "samples": n,
+            "fraction": k / n,
+            "ci95": [lo, hi],
+            "episodes_ended": int((~alive).sum()),
+            "sequence": int(sequence),
+            "hold_steps": int(hold_steps),
+            "seed": int(seed),
+            "action_dim": int(shape[1]),
+            "env_steps": int(sequence) * int(hold_steps) * n,
+            "wall_time_s": time.perf_counter() - t0,
+        }
+    finally:
+        venv.close()
+
+
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion k / n."""
+    if n == 0:
+        return (float("nan"), float("nan"))
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+# ---------------------------------------------------------------------------------------
+# Running
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.1f} s"
+
+
+def _write_json(path, obj):
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=2)
+    os.replace(tmp, path)
+
+
+def _same_config(run: Run) -> bool | None:
+    """For a finished run: does its config.yaml equal the planned config?"""
+    p = os.path.join(run.run_dir, "config.yaml")
+    if not os.path.isfile(p):
+        return None
+    with open(p) as f:
+        return yaml.safe_load(f) == run.cfg
+
+
+def train_run(run: Run, suite_name: str = "", callback=None) -> dict:
+    """Train one run into its folder (removing whatever an unfinished earlier attempt left)."""
+    from .train import train
+
+    if os.path.isdir(run.run_dir):
+        shutil.rmtree(run.run_dir)
+    os.makedirs(run.run_dir)
+    meta = {
+        "suite": suite_name,
+        "task": run.task,
+        "task_name": run.label,
+        "action_space": run.space,
+        "group": run.group,
+        "hand": run.cfg["env"]["hand"],
+        "control": run.cfg["env"]["control"],
+        "action_dim": _action_dim(run.cfg),
+        "seed": run.seed,
+        "budget_timesteps": int(run.cfg["total_timesteps"]),
+        "git": git_commit(),
+        "versions": versions(),
+        "machine": machine(),
+        "started": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "argv": sys.argv,
+    }
+    _write_json(os.path.join(run.run_dir, "meta.json"), meta)
+    return train(run.cfg, run.run_dir, progress_bar=False, callback=callback)
+
+
+def _bar_callback(bar):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Bar(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.last = 0
+
+        def _on_step(self):
+            if self.num_timesteps > self.last:
+                bar.update(self.num_timesteps - self.last)
+                self.last = self.num_timesteps
+            return True
+
+    return Bar()
+
+
+def _measured(path: str, ra: dict, cfg: dict) -> bool:
+    """Is the random-action measure at `path` one of these parameters and action space?"""
+    try:
+        with open(path) as f:
+            old = json.load(f)
+    except (OSError, ValueError):
+        return False
+    if not old.get("available"):  # measured again: the env may provide the state by now
+        return False
+    same = old.get("hand") == cfg["env"]["hand"] and old.get("control") == cfg["env"]["control"]
+    return same and all(old.get(k) == v for k, v in ra.items())
+
+
+def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, random_actions: bool = True, log=print) -> dict:
+    """Run every unfinished run of the suite into `out` (see the module docstring). Returns
+    `trained` and `skipped` (finished before) run keys, `failed` (key -> error), the
+    `skipped_tasks` (task -> reason) and `random_actions` (cells measured)."""
+    import torch
+    from tqdm import tqdm
+
+    torch.set_num_threads(1)
+    suite = load_suite(suite_path)
+    p = plan(suite, out, tasks)
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, ".gitignore"), "w") as f:
+        f.write(GITIGNORE)
+    saved = {k: v for k, v in suite.items() if not k.startswith("_")}
+    with open(os.path.join(out, "suite.yaml"), "w") as f:
+        yaml.safe_dump(saved, f, sort_keys=False)
+    for task, why in p.skipped.items():
+        log(f"deltahands benchmark: skipping task {task!r}: {why}")
+
+    # Finished runs must be runs of this suite: a changed config is not silently reused.
+    done = [r for r in p.runs if finished(r.run_dir)]
+    for r in done:
+        if _same_config(r) is False:
+            raise ConfigError(f"{r.run_dir}: a finished run with another config than suite {suite['name']!r} plans; use another --out or delete that run")
+    todo = [r for r in p.runs if not finished(r.run_dir)]
+
+    status = {
+        "suite": suite["name"],
+        "suite_file": suite["_path"],
+        "tasks": tasks or [t["task"] for t in suite["tasks"]],
+        "skipped_tasks": p.skipped,
+        "runs_planned": len(p.runs),
+        "runs_finished_before": len(done),
+        "started": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "git": git_commit(),
+    }
+    _write_json(os.path.join(out, "status.json"), status)
+
+    measured = []
+    if random_actions:
+        for entry, space, cfg in p.cells:
+            d = os.path.join(out, "random_actions", entry["task"])
+            path = os.path.join(d, f"{slug(space_name(space))}.json")
+            ra = dict(RANDOM_DEFAULTS, **(suite.get("random_actions") or {}), **(entry.get("random_actions") or {}))
+            if _measured(path, ra, cfg):
+                continue
+            res = random_action_measure(cfg["env_id"], cfg.get("env", {}), **ra)
+            res.update(task=entry["task"], task_name=entry["name"], action_space=space_name(space), group=space.get("group", space_name(space)), env_id=cfg["env_id"], hand=cfg["env"]["hand"], control=cfg["env"]["control"])
+            os.makedirs(d, exist_ok=True)
+            _write_json(path, res)
+            measured.append(f"{entry['task']}/{space_name(space)}")
+            if res.get("available"):
+                log(f"random actions, {entry['name']} {space_name(space)}: {res['useful']} of {res['samples']} sequences reach: {res['state']}")
+            else:
+                log(f"random actions, {entry['name']} {space_name(space)}: not available: {res['reason']}")
+
+    log(f"suite {suite['name']!r}: {len(p.runs)} runs, {len(done)} finished before, {len(todo)} to run into {out}")
+    total = sum(r.steps for r in p.runs)
+    bar = tqdm(total=total, initial=sum(r.steps for r in done), unit="step", unit_scale=True, dynamic_ncols=True, disable=not progress, desc=f"{suite['name']}", mininterval=0.5 if sys.stderr.isatty() else 30.0)
+    trained, failed = [], {}
+    try:
+        for i, r in enumerate(todo):
+            bar.set_postfix_str(f"run {len(done) + i + 1}/{len(p.runs)}: {r.label} {r.space} s{r.seed}")
+            start = bar.n
+            try:
+                s = train_run(r, suite["name"], callback=_bar_callback(bar))
+            except Exception as exc:  # one failing run does not stop an overnight suite
+                with open(os.path.join(r.run_dir, "error.txt"), "w") as f:
+                    f.write(traceback.format_exc())
+                failed[r.key] = f"{type(exc).__name__}: {exc}"
+                bar.write(f"run {r.key} failed ({failed[r.key]}); see {os.path.join(r.run_dir, 'error.txt')}")
+                bar.update(start + r.steps - bar.n)
+                continue
+            bar.update(start + r.steps - bar.n)
+            trained.append(r.key)
+            bar.write(f"{r.label} {r.space} s{r.seed}: success {100 * s['success_rate']:.0f}% on {s['eval_episodes']} held-out episodes, {_duration(s['wall_time_s'])}, {s['env_steps_per_s']:.0f} env steps/s")
+    finally:
+        bar.close()
+    status.update(finished=datetime.datetime.now().astimezone().isoformat(timespec="seconds"), trained=trained, failed=failed, complete=not failed and all(finished(r.run_dir) for r in p.runs))
+    _write_json(os.path.join(out, "status.json"), status)
+    return {"trained": trained, "skipped": [r.key for r in done], "failed": failed, "skipped_tasks": p.skipped, "random_actions": measured, "runs": [r.key for r in p.runs]}
