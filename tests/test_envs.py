@@ -29,7 +29,9 @@ def test_gymnasium_check_env(env_id, hand, control):
 def test_check_env_other_modes(env_id, mode, wrist):
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make(env_id, action_mode=mode, wrist=wrist, privileged=False)
+    # The cloth's wrist always translates; its option is the yaw.
+    arm = {"wrist_yaw": wrist} if env_id == "DeltaHands/ClothFold-v0" else {"wrist": wrist}
+    env = gym.make(env_id, action_mode=mode, privileged=False, **arm)
     check_env(env.unwrapped, skip_render_check=True)
 
 

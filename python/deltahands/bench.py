@@ -4,7 +4,7 @@ For 1, 16, 64 and 256 envs on 1 thread and on all threads, the task's env steps/
 uniform random actions (absolute targets: the worst case), policy-like actions (delta mode,
 Gaussian with std exp(-1), what a fresh PPO policy of the shipped configs sends) and holding
 the object (the cube held still in its reset grasp; the cap pinched by the closed fingers:
-the situation of the ceiling's scene), beside the physics-only ceiling of the same schedule (worlds of that
+the situation of the ceiling's scene; the cloth pressed by the lowered fingertips), beside the physics-only ceiling of the same schedule (worlds of that
 held scene stepped with no task logic);
 then PPO's steps/s with this env against the same PPO on a zero-cost env of equal spaces.
 """
@@ -23,7 +23,7 @@ from . import _native
 from .hands import resolve_hand
 
 
-ENV_IDS = {"cube": "DeltaHands/CubeReposition-v0", "cap": "DeltaHands/CapTwist-v0"}
+ENV_IDS = {"cube": "DeltaHands/CubeReposition-v0", "cap": "DeltaHands/CapTwist-v0", "cloth": "DeltaHands/ClothFold-v0"}
 
 
 def _hold(env, task):
@@ -32,6 +32,10 @@ def _hold(env, task):
     stroke = env.unwrapped.hand.actuator_stroke
     if task == "cube":
         return lambda o: (2 * o[:, :m] / stroke - 1).astype(np.float32)
+    if task == "cloth":
+        # The fingertips pressing on the cloth (the ceiling's scene): hold the actuators,
+        # lower the wrist.
+        return lambda o: np.concatenate([2 * o[:, :m] / stroke - 1, np.tile([0.0, 0.0, -1.0], (o.shape[0], 1))], 1).astype(np.float32)
     from .policies import CapScriptedPolicy
 
     close = CapScriptedPolicy(env)._command(0)
@@ -135,6 +139,9 @@ def main(argv=None):
             h = env_rate(n, th, secs, actions="hold", task=task)
             c = ceiling(n, th, task=task)
             print(f"{n:>5} {th:>7} {r:>15.0f} {pl:>12.0f} {h:>17.0f} {c:>16.0f} {h / c:>13.0%}")
+    if task == "cloth":
+        cost = _native.cloth_substep_cost(resolve_hand("paper-9"), 16, 50 if args.quick else 200)
+        print(f"cloth: {cost * 1e6:.1f} us per substep of one 20 x 20 cloth on one thread (2.5 ms substeps, 20 per env step: {cost * 20 * 1e3:.2f} ms of cloth per env step)")
     if not args.no_ppo:
         ppo, free = ppo_rates(64, 8_192 if args.quick else 65_536, task=task)
         env_share = (1 / ppo - 1 / free) / (1 / ppo)

@@ -3,7 +3,8 @@
 It draws the table, the palm, each finger's three Delta links from the kinematics, the
 platforms, the TPU tips and the task's bodies (boxes and cylinders, e.g. the cube and its
 goal as a green wireframe, or the bottle and its cap, whose side faces alternate in shade so
-that its turning shows) with a perspective camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
+that its turning shows) and the cloth mesh (the half that moves in a fold red, the other
+blue) with a perspective camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
 `render_mode="rgb_array"` (the README gives the measured frame rate) and needs no GPU, display
 or OpenGL.
 """
@@ -89,6 +90,23 @@ class Renderer:
             uv, z = self.project(face)
             items.append((float(z.mean()), "poly", [tuple(p) for p in uv], tuple(int(c * shade) for c in colour), (30, 30, 30)))
 
+    def _cloth(self, items, x):
+        """The cloth mesh, one quad per grid cell, shaded on both sides: the half that moves
+        in the fold (rows j < n/2) red, the half that stays blue."""
+        n = x.shape[0]
+        uv, z = self.project(x.reshape(-1, 3))
+        uv, z = uv.reshape(n, n, 2), z.reshape(n, n)
+        for j in range(n - 1):
+            colour = (200, 60, 50) if j < n // 2 - 1 else ((170, 90, 110) if j == n // 2 - 1 else (70, 130, 190))
+            for i in range(n - 1):
+                q = [x[j, i], x[j, i + 1], x[j + 1, i + 1], x[j + 1, i]]
+                nrm = np.cross(q[1] - q[0], q[3] - q[0])
+                nrm /= np.linalg.norm(nrm) + 1e-12
+                shade = 0.6 + 0.4 * abs(float(nrm @ _LIGHT))
+                quv = [tuple(uv[j, i]), tuple(uv[j, i + 1]), tuple(uv[j + 1, i + 1]), tuple(uv[j + 1, i])]
+                depth = float((z[j, i] + z[j + 1, i + 1]) / 2)
+                items.append((depth, "poly", quv, tuple(int(c * shade) for c in colour), None))
+
     def render(self, s: dict) -> np.ndarray:
         img = Image.new("RGB", (self.w, self.h), (236, 240, 245))
         d = ImageDraw.Draw(img)
@@ -131,6 +149,8 @@ class Renderer:
                     self._box(items, p[:3], quat_matrix(p[3:]), np.asarray(b["size"]), col)
             else:
                 self._cylinder(items, p[:3], quat_matrix(p[3:]), b["size"][0], b["size"][1], col)
+        if "cloth" in s:
+            self._cloth(items, np.asarray(s["cloth"]))
         for _, kind, geom, col, extra in sorted(items, key=lambda i: -i[0]):
             if kind == "poly":
                 d.polygon(geom, fill=col, outline=extra if extra is not None else col)

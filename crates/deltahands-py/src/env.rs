@@ -9,6 +9,7 @@ use deltahands_sim::batch::{BatchEnv, BatchStep};
 use deltahands_sim::control::{ActionMode, Control};
 use deltahands_sim::scenes::{BOTTLE, CAP};
 use deltahands_sim::tasks::cap::{self, CapConfig, CapEnv};
+use deltahands_sim::tasks::cloth::{self, ClothConfig, ClothEnv};
 use deltahands_sim::tasks::cube::{self, CubeConfig, CubeEnv, Start};
 use deltahands_sim::tasks::{Task, TaskInfo};
 use deltahands_sim::World;
@@ -23,6 +24,7 @@ use crate::hand::PyHandSpec;
 enum AnyBatch {
     Cube(BatchEnv<CubeEnv>),
     Cap(BatchEnv<CapEnv>),
+    Cloth(BatchEnv<ClothEnv>),
 }
 
 /// Run `$body` with `$b` bound to the task's batch, whatever the task.
@@ -31,6 +33,7 @@ macro_rules! each {
         match $any {
             AnyBatch::Cube($b) => $body,
             AnyBatch::Cap($b) => $body,
+            AnyBatch::Cloth($b) => $body,
         }
     };
 }
@@ -240,6 +243,34 @@ fn cap_batch(
     Ok(PyBatch::wrap(b, layout, AnyBatch::Cap))
 }
 
+/// The cloth task's batch (`DeltaHands/ClothFold-v0`).
+#[pyfunction]
+#[pyo3(signature = (hand, num_envs, num_threads, control="actuators", action_mode="absolute", wrist_yaw=false, privileged=true, folds=1, particle_grid=0, max_episode_steps=None))]
+#[allow(clippy::too_many_arguments)]
+fn cloth_batch(
+    hand: &PyHandSpec,
+    num_envs: usize,
+    num_threads: usize,
+    control: &str,
+    action_mode: &str,
+    wrist_yaw: bool,
+    privileged: bool,
+    folds: usize,
+    particle_grid: usize,
+    max_episode_steps: Option<usize>,
+) -> PyResult<PyBatch> {
+    let mut cfg = ClothConfig::new(hand.hand.clone());
+    (cfg.control, cfg.action_mode) = parse_common(control, action_mode)?;
+    cfg.wrist_yaw = wrist_yaw;
+    cfg.privileged = privileged;
+    cfg.folds = folds;
+    cfg.particle_grid = particle_grid;
+    cfg.max_episode_steps = max_episode_steps;
+    let layout = cloth::observation_layout(&cfg);
+    let b = BatchEnv::<ClothEnv>::new(cfg, num_envs, num_threads).py()?;
+    Ok(PyBatch::wrap(b, layout, AnyBatch::Cloth))
+}
+
 #[pymethods]
 impl PyBatch {
     #[getter]
@@ -273,6 +304,7 @@ impl PyBatch {
         match &*self.inner.lock().expect("env lock") {
             AnyBatch::Cube(b) => b.env(0).config().max_episode_steps,
             AnyBatch::Cap(b) => b.env(0).config().time_limit(),
+            AnyBatch::Cloth(b) => b.env(0).config().time_limit(),
         }
     }
 
@@ -312,20 +344,25 @@ impl PyBatch {
         enum Out {
             Cube(BatchStep<cube::StepInfo>),
             Cap(BatchStep<cap::CapInfo>),
+            Cloth(BatchStep<cloth::ClothInfo>),
         }
         let s = py.detach(|| match &mut *self.inner.lock().expect("env lock") {
             AnyBatch::Cube(b) => Out::Cube(b.step(&a)),
             AnyBatch::Cap(b) => Out::Cap(b.step(&a)),
+            AnyBatch::Cloth(b) => Out::Cloth(b.step(&a)),
         });
         match s {
             Out::Cube(s) => step_arrays(py, n, d, s),
             Out::Cap(s) => step_arrays(py, n, d, s),
+            Out::Cloth(s) => step_arrays(py, n, d, s),
         }
     }
 
     /// Task state of env i for scripted policies, a dict. Cube: `goal` (m), `goal_yaw`
     /// (rad), `cube_half` (m), `palm` (m). Cap: `turns`, `lift` (m), `cap_radius` (m),
-    /// `phase` (engaged, released, free), `static_torque` (N m), `palm` (m).
+    /// `phase` (engaged, released, free), `static_torque` (N m), `palm` (m). Cloth:
+    /// `grasp_points` (2, 3) (m), `side` (m), `normalized_performance`, `held` (per tip),
+    /// `pinched`, `palm` (m), `palm_home` (m).
     fn task_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         self.check_index(i)?;
         let d = PyDict::new(py);
@@ -352,6 +389,34 @@ impl PyBatch {
                 d.set_item("static_torque", t.spec.static_torque)?;
                 d.set_item("palm", w.palm_pose().translation.vector.as_slice().to_vec())?;
             }
+            AnyBatch::Cloth(b) => {
+                let e = b.env(i);
+                let w = e.world();
+                let c = e.cloth();
+                let g: Vec<Vec<f64>> = e
+                    .grasp_points()
+                    .iter()
+                    .map(|p| p.as_slice().to_vec())
+                    .collect();
+                d.set_item("grasp_points", g)?;
+                d.set_item("side", c.spec.side)?;
+                d.set_item("normalized_performance", e.normalized_performance())?;
+                let mut held = vec![0usize; w.hand().num_fingers()];
+                for a in c.attachments() {
+                    held[a.tip] += 1;
+                }
+                d.set_item("held", held)?;
+                d.set_item("pinched", c.pinched_by_pair())?;
+                d.set_item("palm", w.palm_pose().translation.vector.as_slice().to_vec())?;
+                d.set_item(
+                    "palm_home",
+                    cloth::palm_home(e.config())
+                        .translation
+                        .vector
+                        .as_slice()
+                        .to_vec(),
+                )?;
+            }
         }
         Ok(d)
     }
@@ -359,7 +424,8 @@ impl PyBatch {
     /// What a renderer needs of env i, world frame, SI units: a dict with `palm` (position,
     /// quaternion w x y z), `palm_half` (m), `legs` (N, 3, 2, 3) carriage and platform
     /// points, `tips` (N, 3), `tip_radius`, and `bodies`, a list of drawable bodies (dicts
-    /// with `kind` box or cylinder, `pose`, `size`, `colour`, `wire`).
+    /// with `kind` box or cylinder, `pose`, `size`, `colour`, `wire`), and for the cloth
+    /// `cloth`, its particle positions (n, n, 3).
     fn render_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         self.check_index(i)?;
         let g = self.inner.lock().expect("env lock");
@@ -415,6 +481,16 @@ impl PyBatch {
                     false,
                 )?);
             }
+            AnyBatch::Cloth(b) => {
+                let c = b.env(i).cloth();
+                let n = c.spec.n;
+                let x: Vec<f64> = c
+                    .positions()
+                    .iter()
+                    .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])
+                    .collect();
+                d.set_item("cloth", out(py, &[n, n, 3], &[], x))?;
+            }
         }
         d.set_item("bodies", bodies)?;
         Ok(d)
@@ -439,8 +515,18 @@ fn cap_time_limit(target_turns: f64, remove: bool) -> usize {
     cfg.time_limit()
 }
 
+/// The cloth task's default time limit in env steps for a level (1.5 times what the
+/// scripted fold needs per fold).
+#[pyfunction]
+#[pyo3(signature = (folds=1))]
+fn cloth_time_limit(folds: usize) -> usize {
+    let mut cfg = ClothConfig::new(deltahands_core::preset_hand("paper-9").expect("preset"));
+    cfg.folds = folds;
+    cfg.time_limit()
+}
+
 /// Physics-only ceiling of a task's schedule in env steps/s (see `deltahands.bench`);
-/// `task` is `cube` or `cap`.
+/// `task` is `cube`, `cap` or `cloth`.
 #[pyfunction]
 #[pyo3(signature = (hand, num_worlds, num_threads, control_steps=200, task="cube"))]
 fn physics_ceiling(
@@ -455,10 +541,11 @@ fn physics_ceiling(
     let scene = match task {
         "cube" => CeilingScene::Cube,
         "cap" => CeilingScene::Cap,
+        "cloth" => CeilingScene::Cloth,
         _ => {
             return Err(argument(
                 "task",
-                format!("unknown task `{task}`; allowed: cube, cap"),
+                format!("unknown task `{task}`; allowed: cube, cap, cloth"),
             ))
         }
     };
@@ -477,11 +564,32 @@ fn physics_ceiling(
     .py()
 }
 
+/// Seconds per cloth substep of one default 20 x 20 cloth under resting fingertips, on one
+/// thread: the cloth scene's physics with its cloth minus without (see `deltahands.bench`).
+#[pyfunction]
+#[pyo3(signature = (hand, num_worlds=16, control_steps=100))]
+fn cloth_substep_cost(
+    py: Python<'_>,
+    hand: &PyHandSpec,
+    num_worlds: usize,
+    control_steps: usize,
+) -> PyResult<f64> {
+    let h = hand.hand.clone();
+    let steps = (0.05 / deltahands_sim::Schedule::DEFAULT.dt).round() as usize;
+    py.detach(|| {
+        deltahands_sim::batch::cloth_substep_cost(h, num_worlds.max(1), steps, control_steps.max(1))
+    })
+    .py()
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(cloth_substep_cost, m)?)?;
     m.add_class::<PyBatch>()?;
     m.add_function(wrap_pyfunction!(cube_batch, m)?)?;
     m.add_function(wrap_pyfunction!(cap_batch, m)?)?;
     m.add_function(wrap_pyfunction!(cap_time_limit, m)?)?;
+    m.add_function(wrap_pyfunction!(cloth_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(cloth_time_limit, m)?)?;
     m.add_function(wrap_pyfunction!(physics_ceiling, m)?)?;
     Ok(())
 }

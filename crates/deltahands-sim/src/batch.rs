@@ -179,6 +179,9 @@ pub enum CeilingScene {
     Cube,
     /// The hand pinching the cap on its thread (the cap task's grasp).
     Cap,
+    /// The default cloth flat on the table, the four fingertips pressing on it (the cloth
+    /// task before a pinch).
+    Cloth,
 }
 
 /// One world of `scene` in its held state, ready to be stepped.
@@ -205,7 +208,58 @@ pub fn ceiling_world(hand: &deltahands_core::Hand, scene: CeilingScene) -> Resul
             w.steps((0.8 / w.params().schedule.dt) as usize);
             w
         }
+        CeilingScene::Cloth => {
+            use crate::cloth::{Cloth, ClothSpec};
+            use crate::grasp::{actuators_for_tips, grasp_height, palm_down_at, ring};
+            let scene = crate::scene::SceneSpec {
+                table: Some(Default::default()),
+                objects: Vec::new(),
+                thread: None,
+            };
+            let mut w = crate::World::new(hand.clone(), &scene, Default::default())?;
+            let r = hand.spec().tip.radius;
+            w.place_palm(palm_down_at(hand, [0.0, 0.0], r - 0.0003));
+            let spec = ClothSpec::default();
+            let centre = nalgebra::Vector3::new(0.0, 0.0, 0.5 * spec.thickness);
+            w.set_cloth(Some(Cloth::new(spec, centre, 0.0)));
+            let z = grasp_height(hand);
+            w.place_actuators(&actuators_for_tips(hand, &ring(hand, 0.035, z)));
+            w.steps((0.5 / w.params().schedule.dt) as usize);
+            w
+        }
     })
+}
+
+/// The cloth's share of the cloth scene's physics: the [`physics_ceiling`] of
+/// [`CeilingScene::Cloth`] with and without its cloth, as seconds per cloth substep on one
+/// thread (the difference of the two, per world and substep).
+pub fn cloth_substep_cost(
+    hand: deltahands_core::Hand,
+    num_worlds: usize,
+    steps_per_control: usize,
+    control_steps: usize,
+) -> Result<f64> {
+    let mut with = (0..num_worlds)
+        .map(|_| ceiling_world(&hand, CeilingScene::Cloth))
+        .collect::<Result<Vec<_>>>()?;
+    let mut without = (0..num_worlds)
+        .map(|_| ceiling_world(&hand, CeilingScene::Cloth))
+        .collect::<Result<Vec<_>>>()?;
+    for w in &mut without {
+        w.set_cloth(None);
+    }
+    let time = |worlds: &mut Vec<crate::World>| {
+        let t = std::time::Instant::now();
+        for _ in 0..control_steps {
+            worlds.iter_mut().for_each(|w| w.steps(steps_per_control));
+        }
+        t.elapsed().as_secs_f64()
+    };
+    let substeps_before = with[0].cloth().map_or(0, |c| c.substeps);
+    let t_with = time(&mut with);
+    let t_without = time(&mut without);
+    let substeps = with[0].cloth().map_or(0, |c| c.substeps) - substeps_before;
+    Ok((t_with - t_without).max(0.0) / (num_worlds as f64 * substeps.max(1) as f64))
 }
 
 /// Physics-only ceiling of a task's schedule: `num_worlds` worlds of `scene` in their

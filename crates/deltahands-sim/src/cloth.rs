@@ -84,7 +84,7 @@ impl Default for ClothSpec {
             damping: 1.0,
             substep: 0.0025,
             iterations: 2,
-            pinch_force: 0.3,
+            pinch_force: 0.1,
             pinch_reach: 0.0015,
         }
     }
@@ -133,6 +133,14 @@ pub struct Cloth {
     /// Force the attachments of each tip carried in the last substep, N.
     held_force: Vec<f64>,
     was_squeezed: Vec<bool>,
+    /// Tips squeezing another tip at the last pinch update.
+    pair_squeezed: Vec<bool>,
+    /// Scratch of a substep: per link the correction gain, per particle whether it is held.
+    gain: Vec<f32>,
+    held_mask: Vec<bool>,
+    /// Rest distance across the grid between particles (di, dj) apart, with the tethers'
+    /// slack, at index `di * n + dj`, m.
+    grid_dist: Vec<f32>,
     /// Number of substeps taken.
     pub substeps: u64,
 }
@@ -159,7 +167,7 @@ impl Cloth {
             }
         }
         let mass = spec.areal_density * spec.side * spec.side / (n * n) as f64;
-        let mut links = Vec::new();
+        let mut links: Vec<Link> = Vec::new();
         let id = |i: usize, j: usize| (j * n + i) as u32;
         let mut add = |a: u32, b: u32, rest: f64, compliance: f64| {
             links.push(Link {
@@ -190,6 +198,9 @@ impl Cloth {
                 }
             }
         }
+        // The sweep runs row by row, which carries a correction across the whole cloth in one
+        // pass; other orders (colours, interleaved bands of rows) are up to 2.5 times faster
+        // but let a hanging cloth stretch by a third between its links (measured).
         Cloth {
             spec,
             v: vec![V::zeros(); x.len()],
@@ -200,6 +211,15 @@ impl Cloth {
             attachments: Vec::new(),
             held_force: Vec::new(),
             was_squeezed: Vec::new(),
+            pair_squeezed: Vec::new(),
+            gain: Vec::new(),
+            held_mask: Vec::new(),
+            grid_dist: (0..n * n)
+                .map(|k| {
+                    let (di, dj) = ((k / n) as f64, (k % n) as f64);
+                    (d * (di * di + dj * dj).sqrt()) as f32 * (1.0 + TETHER_SLACK)
+                })
+                .collect(),
             substeps: 0,
         }
     }
@@ -221,6 +241,14 @@ impl Cloth {
     pub fn index(&self, i: usize, j: usize) -> usize {
         j * self.spec.n + i
     }
+    /// Whether some particle is held between two fingertips squeezing each other (a pinch
+    /// that can lift the cloth, unlike a tip pressing it on the table).
+    pub fn pinched_by_pair(&self) -> bool {
+        self.attachments
+            .iter()
+            .any(|a| self.pair_squeezed.get(a.tip).copied().unwrap_or(false))
+    }
+
     /// Force carried by tip k's attachments in the last substep, N.
     pub fn held_force(&self, k: usize) -> f64 {
         self.held_force.get(k).copied().unwrap_or(0.0)
@@ -327,6 +355,10 @@ impl Cloth {
         if self.was_squeezed.len() != tips.len() {
             self.was_squeezed = vec![false; tips.len()];
         }
+        self.pair_squeezed = tips
+            .iter()
+            .map(|t| t.tip_force.is_some_and(|(_, f)| f > min))
+            .collect();
         for (k, tip) in tips.iter().enumerate() {
             let now = squeezed(tip);
             let started = now && !self.was_squeezed[k];
@@ -363,25 +395,29 @@ impl Cloth {
         }
         let w = self.inv_mass;
         let h2 = h * h;
+        // Per link, the XPBD correction of each end is `gain * (rest / len - 1) * d`, with
+        // `gain = w / (2 w + compliance / h^2)` (computed once per substep).
+        self.gain.clear();
+        self.gain
+            .extend(self.links.iter().map(|l| w / (2.0 * w + l.compliance / h2)));
         for it in 0..spec.iterations.max(1) {
             // Alternate the sweep direction so corrections travel both ways.
-            let mut solve = |l: &Link| {
+            let p = &mut self.p;
+            let mut solve = |(l, g): (&Link, &f32)| {
                 let (a, b) = (l.a as usize, l.b as usize);
-                let d = self.p[a] - self.p[b];
-                let len = d.norm();
-                if len < 1e-9 {
+                let d = p[a] - p[b];
+                let len2 = d.norm_squared();
+                if len2 < 1e-18 {
                     return;
                 }
-                let c = len - l.rest;
-                let dl = -c / (2.0 * w + l.compliance / h2);
-                let corr = d * (dl * w / len);
-                self.p[a] += corr;
-                self.p[b] -= corr;
+                let corr = d * (g * (l.rest / len2.sqrt() - 1.0));
+                p[a] += corr;
+                p[b] -= corr;
             };
             if it % 2 == 0 {
-                self.links.iter().for_each(&mut solve);
+                self.links.iter().zip(&self.gain).for_each(&mut solve);
             } else {
-                self.links.iter().rev().for_each(&mut solve);
+                self.links.iter().zip(&self.gain).rev().for_each(&mut solve);
             }
         }
         // Attachments: stiff constraints to anchors on the moving tips, sharing each
@@ -474,36 +510,40 @@ impl Cloth {
         }
         for &(_, root) in &roots {
             let pr = self.p[root];
-            let (ri, rj) = ((root % n) as f32, (root / n) as f32);
+            let (ri, rj) = (root % n, root / n);
             for (i, pi) in self.p.iter_mut().enumerate() {
-                let (ii, ij) = ((i % n) as f32, (i / n) as f32);
-                let rest =
-                    d * ((ii - ri).powi(2) + (ij - rj).powi(2)).sqrt() * (1.0 + TETHER_SLACK);
+                let rest = self.grid_dist[(i % n).abs_diff(ri) * n + (i / n).abs_diff(rj)];
                 let g = *pi - pr;
-                let len = g.norm();
-                if len > rest && len > 1e-9 {
-                    *pi = pr + g * (rest / len);
+                let len2 = g.norm_squared();
+                if len2 > rest * rest && len2 > 1e-18 {
+                    *pi = pr + g * (rest / len2.sqrt());
                 }
             }
         }
         let r = 0.5 * spec.thickness as f32;
-        let attached =
-            |i: usize, atts: &[Attachment]| atts.iter().any(|a| a.particle as usize == i);
+        self.held_mask.clear();
+        self.held_mask.resize(self.p.len(), false);
+        for a in &self.attachments {
+            self.held_mask[a.particle as usize] = true;
+        }
+        let spheres: Vec<(V, V, f32)> = tips
+            .iter()
+            .map(|t| (centre(t, t0), centre(t, t1), t.radius as f32 + r))
+            .collect();
         for i in 0..self.p.len() {
-            if attached(i, &self.attachments) {
+            if self.held_mask[i] {
                 continue;
             }
             // Fingertips: push out of the sphere, friction relative to its motion.
-            for t in tips {
-                let c1 = centre(t, t1);
+            for &(c0, c1, rad) in &spheres {
                 let d = self.p[i] - c1;
-                let dist = d.norm();
-                let rad = t.radius as f32 + r;
-                if dist < rad && dist > 1e-9 {
+                let dist2 = d.norm_squared();
+                if dist2 < rad * rad && dist2 > 1e-18 {
+                    let dist = dist2.sqrt();
                     let nrm = d / dist;
                     let pen = rad - dist;
                     self.p[i] += nrm * pen;
-                    let surf = c1 - centre(t, t0);
+                    let surf = c1 - c0;
                     let rel = (self.p[i] - self.x[i]) - surf;
                     let tan = rel - nrm * rel.dot(&nrm);
                     friction(&mut self.p[i], tan, pen, spec.tip_friction);

@@ -70,8 +70,10 @@ pub const WRIST_YAW_RATE: f64 = 1.0;
 pub struct ActionMap {
     pub control: Control,
     pub mode: ActionMode,
-    /// Adds 4 wrist dimensions (x, y, z velocity and yaw rate, each in [-1, 1]).
+    /// Adds 4 wrist dimensions (x, y, z velocity and yaw rate, each in [-1, 1]), or 3
+    /// without `wrist_yaw`.
     pub wrist: bool,
+    pub wrist_yaw: bool,
     synergy: Option<Synergy>,
     boxes: Vec<(Vector3<f64>, Vector3<f64>)>,
     hand_dim: usize,
@@ -99,6 +101,7 @@ impl ActionMap {
             control,
             mode,
             wrist,
+            wrist_yaw: true,
             synergy,
             boxes,
             hand_dim,
@@ -110,7 +113,16 @@ impl ActionMap {
     }
 
     pub fn dim(&self) -> usize {
-        self.hand_dim + if self.wrist { 4 } else { 0 }
+        self.hand_dim + self.wrist_dim()
+    }
+
+    /// Wrist dimensions of the action: 0, 3 (x, y, z) or 4 (and yaw).
+    pub fn wrist_dim(&self) -> usize {
+        match (self.wrist, self.wrist_yaw) {
+            (false, _) => 0,
+            (true, false) => 3,
+            (true, true) => 4,
+        }
     }
 
     /// The normalised hand target that holds actuators `a` (m) still: the starting point

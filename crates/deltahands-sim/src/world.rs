@@ -15,6 +15,7 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::actuator::{Actuator, ActuatorParams};
+use crate::cloth::{Cloth, TipMotion};
 use crate::compliance::{ComplianceParams, FingerCompliance};
 use crate::convert;
 use crate::scene::{SceneSpec, Shape};
@@ -121,6 +122,8 @@ pub struct Snapshot {
     time: f64,
     error: Option<String>,
     thread: Option<ThreadState>,
+    /// A cloth on the table ([`crate::cloth`]), stepped after rapier.
+    cloth: Option<Cloth>,
 }
 
 struct Handles {
@@ -131,6 +134,7 @@ struct Handles {
     objects: Vec<RigidBodyHandle>,
     object_colliders: Vec<ColliderHandle>,
     thread: Option<ThreadHandles>,
+    table_collider: Option<ColliderHandle>,
 }
 
 /// The bodies and joints of a screw thread: the cap locked to a kinematic "nut" that this
@@ -287,6 +291,7 @@ impl World {
             GROUP_WORLD | GROUP_TIPS | GROUP_HAND,
             InteractionTestMode::And,
         );
+        let mut table_collider = None;
         if let Some(t) = &scene.table {
             let hz = 0.02;
             let body = bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
@@ -294,13 +299,15 @@ impl World {
                 0.0,
                 (t.height - hz) as f32,
             )));
-            colliders.insert_with_parent(
-                ColliderBuilder::cuboid(0.5, 0.5, hz as f32)
-                    .friction(t.friction as f32)
-                    .friction_combine_rule(CoefficientCombineRule::Min)
-                    .collision_groups(world_groups),
-                body,
-                &mut bodies,
+            table_collider = Some(
+                colliders.insert_with_parent(
+                    ColliderBuilder::cuboid(0.5, 0.5, hz as f32)
+                        .friction(t.friction as f32)
+                        .friction_combine_rule(CoefficientCombineRule::Min)
+                        .collision_groups(world_groups),
+                    body,
+                    &mut bodies,
+                ),
             );
         }
         let palm =
@@ -474,6 +481,7 @@ impl World {
                 time: 0.0,
                 error: None,
                 thread: thread_state,
+                cloth: None,
             },
             h: Handles {
                 palm,
@@ -483,6 +491,7 @@ impl World {
                 objects,
                 object_colliders,
                 thread: thread_handle,
+                table_collider,
             },
             pipeline: PhysicsPipeline::new(),
             ccd: CCDSolver::new(),
@@ -749,6 +758,13 @@ impl World {
         self.update_fingers();
         self.move_palm(dt);
         self.drive_thread();
+        let cloth_starts: Vec<Vector3<f64>> = if self.s.cloth.is_some() {
+            (0..self.hand.num_fingers())
+                .map(|k| self.tip_position(k))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let gravity = Vector::new(0.0, 0.0, -self.params.gravity as f32);
         let s = &mut self.s;
         self.pipeline.step(
@@ -794,8 +810,68 @@ impl World {
             }
             self.force_acc[k] += f / dt;
         }
+        if self.s.cloth.is_some() {
+            self.step_cloth(&cloth_starts, dt);
+        }
         self.steps_since_sense += 1;
         self.check();
+    }
+
+    /// The cloth follows rapier's step: each fingertip sphere sweeps from where it was to
+    /// where it is, squeezing with this step's normal contact force against the table or
+    /// another tip.
+    fn step_cloth(&mut self, starts: &[Vector3<f64>], dt: f64) {
+        let n = self.hand.num_fingers();
+        let radius = self.hand.spec().tip.radius;
+        let mut motions: Vec<TipMotion> = (0..n)
+            .map(|k| TipMotion {
+                start: starts[k],
+                end: self.tip_position(k),
+                radius,
+                table_force: 0.0,
+                tip_force: None,
+            })
+            .collect();
+        let s = &self.s;
+        for (k, &c) in self.h.tip_colliders.iter().enumerate() {
+            for pair in s.narrow_phase.contact_pairs_with(c) {
+                let other = if pair.collider1 == c {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                let normal: f64 = pair
+                    .solver_manifolds()
+                    .iter()
+                    .flat_map(|m| m.points.iter())
+                    .map(|p| p.data.impulse as f64)
+                    .sum::<f64>()
+                    / dt;
+                if normal <= 0.0 {
+                    continue;
+                }
+                if Some(other) == self.h.table_collider {
+                    motions[k].table_force += normal;
+                } else if let Some(j) = self.h.tip_colliders.iter().position(|&t| t == other) {
+                    if motions[k].tip_force.is_none_or(|(_, f)| f < normal) {
+                        motions[k].tip_force = Some((j, normal));
+                    }
+                }
+            }
+        }
+        let g = self.params.gravity;
+        if let Some(cloth) = self.s.cloth.as_mut() {
+            cloth.step(dt, g, &motions);
+        }
+    }
+
+    /// Lay a cloth on the table (replacing any); it is part of the snapshot from now on.
+    pub fn set_cloth(&mut self, cloth: Option<Cloth>) {
+        self.s.cloth = cloth;
+    }
+
+    pub fn cloth(&self) -> Option<&Cloth> {
+        self.s.cloth.as_ref()
     }
 
     /// `n` physics steps; the contact forces reported afterwards are their mean.
@@ -820,6 +896,12 @@ impl World {
         }
         let palm = self.s.palm.translation.vector;
         let limit = self.params.escape_distance;
+        if let Some(c) = &self.s.cloth {
+            if !c.is_finite() {
+                self.s.error = Some("non-finite cloth state".into());
+                return;
+            }
+        }
         for &b in self.h.tips.iter().chain(&self.h.objects) {
             let body = &self.s.bodies[b];
             let p = convert::na(body.translation());

@@ -4,13 +4,14 @@ import gymnasium as gym
 
 from .. import _native
 
-ENV_IDS = ["DeltaHands/CubeReposition-v0", "DeltaHands/CapTwist-v0"]
+ENV_IDS = ["DeltaHands/CubeReposition-v0", "DeltaHands/CapTwist-v0", "DeltaHands/ClothFold-v0"]
 # id: (module, single env, vector env, default time limit in env steps). The single env's
 # time limit is Gymnasium's TimeLimit wrapper (this default or make's max_episode_steps=);
 # make_vec passes it to the vector env, which truncates in Rust.
 _CLASSES = {
     "DeltaHands/CubeReposition-v0": ("cube", "CubeRepositionEnv", "CubeRepositionVectorEnv", 100),
     "DeltaHands/CapTwist-v0": ("cap", "CapTwistEnv", "CapTwistVectorEnv", _native.cap_time_limit(0.5, False)),
+    "DeltaHands/ClothFold-v0": ("cloth", "ClothFoldEnv", "ClothFoldVectorEnv", _native.cloth_time_limit(1)),
 }
 
 

@@ -16,7 +16,9 @@ pub struct Driver {
     pub map: ActionMap,
     mode: ActionMode,
     wrist: bool,
-    wrist_range: [f64; 3],
+    /// Offsets of the wrist from home it may reach, m per axis: low (<= 0) and high (>= 0).
+    wrist_low: [f64; 3],
+    wrist_high: [f64; 3],
     target: Vec<f64>,
     act_buf: Vec<f64>,
     prev_act: Vec<f64>,
@@ -38,7 +40,8 @@ impl Driver {
             map,
             mode,
             wrist,
-            wrist_range: [WRIST_RANGE; 3],
+            wrist_low: [-WRIST_RANGE; 3],
+            wrist_high: [WRIST_RANGE; 3],
             target: Vec::new(),
             act_buf: vec![0.0; m],
             prev_act: vec![0.0; m],
@@ -50,7 +53,20 @@ impl Driver {
 
     /// Per-axis range of the wrist about home, m (default 5 cm each way).
     pub fn set_wrist_range(&mut self, range: [f64; 3]) {
-        self.wrist_range = range;
+        self.wrist_low = range.map(|r| -r);
+        self.wrist_high = range;
+    }
+
+    /// Per-axis offsets from home the wrist may reach, m: `low` up to `high`.
+    pub fn set_wrist_limits(&mut self, low: [f64; 3], high: [f64; 3]) {
+        self.wrist_low = low;
+        self.wrist_high = high;
+    }
+
+    /// Drop the wrist's yaw from the action (x, y, z only).
+    pub fn without_wrist_yaw(mut self) -> Driver {
+        self.map.wrist_yaw = false;
+        self
     }
 
     pub fn dim(&self) -> usize {
@@ -107,13 +123,17 @@ impl Driver {
                 action[hd + 2] as f64,
             ) * WRIST_SPEED
                 * control_dt;
-            let yaw = action[hd + 3] as f64 * WRIST_YAW_RATE * control_dt;
+            let yaw = if self.map.wrist_yaw {
+                action[hd + 3] as f64 * WRIST_YAW_RATE * control_dt
+            } else {
+                0.0
+            };
             let p = self.wrist_pose;
             // Keep the wrist near home so the hand cannot wander off the table.
             let mut t = p.translation.vector + v;
             let home = self.palm_home.translation.vector;
             for i in 0..3 {
-                t[i] = t[i].clamp(home[i] - self.wrist_range[i], home[i] + self.wrist_range[i]);
+                t[i] = t[i].clamp(home[i] + self.wrist_low[i], home[i] + self.wrist_high[i]);
             }
             let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw) * p.rotation;
             self.wrist_pose = Isometry3::from_parts(Translation3::from(t), rot);

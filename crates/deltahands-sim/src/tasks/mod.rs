@@ -2,6 +2,7 @@
 //! same batch ([`crate::batch::BatchEnv`]) through the [`Task`] trait.
 
 pub mod cap;
+pub mod cloth;
 pub mod cube;
 pub mod driver;
 

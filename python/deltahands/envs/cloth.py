@@ -1,0 +1,145 @@
+"""``DeltaHands/ClothFold-v0``: folding a cloth with a soft DeltaHand carried by a wrist."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _native
+from ..errors import ArgumentError
+from ._base import DeltaHandsEnv, DeltaHandsVectorEnv, check_control, check_int
+from ._common import resolve_hand
+
+DOC = """
+    ## Description
+    A square cloth (0.085 to 0.095 m side, 20 x 20 particles, 0.15 to 0.3 kg/m^2) lies flat
+    on the table under a palm-down DeltaHand (by default the paper's 9-actuator hand) that a
+    kinematic wrist carries over it, as the Franka arm carried the hand in the paper. The
+    hand must fold the cloth in half (`folds=1`, default) or in quarters (`folds=2`): pinch
+    the edge that moves, lift it, carry it across the fold line, place it and let go.
+    The cloth is XPBD (stretch, shear and bending links, 2.5 ms substeps) colliding with the
+    table and the fingertips with static and kinetic friction; it does not push back on the
+    fingers (one-way coupling) and has no self-collision. A fingertip pressing the cloth on
+    the table with more than 0.1 N holds the patch under it (it can drag it, not lift it);
+    two fingertips squeezing each other with more than 0.1 N hold the fold between them and
+    can lift it. A pinch slips when the pull exceeds its friction limit (tip friction times
+    the squeeze force) and lets go when the squeeze ends. Nothing is caught farther than
+    1.5 mm from a fingertip's surface. Physics: rapier3d for the hand, 10 ms steps, 20 Hz
+    control.
+
+    ## Action Space
+    `Box(-1, 1, (k + 3,), float32)`: the hand's control, as for
+    `DeltaHands/CubeReposition-v0` (`control` `"actuators"` (default), `"fingertips"` or
+    `"synergy:<name>"`, where `square` is the paper's folding synergy), then the wrist's
+    velocity in world x, y, z (1 = 0.1 m/s), and with `wrist_yaw=True` its yaw rate (1 =
+    1 rad/s). The wrist stays within 70 mm of home in x and y, 35 mm below it (where the
+    fully retracted fingertips touch the table) and 60 mm above it.
+    Finite actions outside [-1, 1] are clipped, NaN or inf raise `ArgumentError`.
+
+    ## Observation Space
+    `Box(-inf, inf, (d,), float32)`, SI units, world frame (z up), terms in order
+    (`env.observation_layout` lists them with their sizes):
+    - `actuator_positions` (m, measured), `actuator_targets` (m);
+    - `palm_pose`: position (m), cos and sin of yaw;
+    - `folds`: the level (1 or 2);
+    - `cloth_keypoints` (27): 9 points (m) in the cloth's own grid order: the corners
+      (0,0) (1,0) (0,1) (1,1), the edge midpoints (0.5,0) (0,0.5) (1,0.5) (0.5,1) and the
+      centre, what a keypoint tracker on a camera image would report; the edge that moves
+      is the one from (0,0) to (1,0);
+    privileged (dropped with `privileged=False`):
+    - `fingertip_positions` (3 per finger, m), `fingertip_forces` (3 per finger, N);
+    - `held_particles`: particles each fingertip holds;
+    - `particle_grid` (3 k^2, m) with `particle_grid=k`: a k x k subsample of the particles.
+
+    ## Rewards
+    SoftGym's ClothFold error `p = mean |x_a - x_b| + 1.2 mean |x_c - x_c0|` (m) over mirrored
+    particle pairs (a in the part that moves, b its mirror in the part that stays, c the
+    part that stays, c0 where it started), and the normalised performance `(p - p0) / (0 - p0)`
+    (1 for a perfect fold, 0 flat). Per step: `10 *` the change of the normalised
+    performance, `- 1.0 * g` while no fingertip pair holds the cloth, `g` the mean distance
+    (m) from the two corners of the moving edge to their nearest fingertips, `- 0.01 |a|^2`;
+    `+ 10` on success. A physics error gives 0. For `folds=2` the part that stays is the
+    quarter at the corner (1,1), and every other particle pairs with its double mirror there.
+
+    ## Starting State
+    The cloth flat on the table, centred within 3 mm of the origin and yawed within
+    +-0.1 rad; stretch and bending compliance, areal density and its friction with the table
+    (static 0.5 to 0.7) and the fingertips (0.8 to 1.0; kinetic 0.85 of static) drawn per
+    episode. The palm over the origin with the fingertips at mid stroke 15 mm above the
+    table, spread on a 35 mm ring. `reset` returns an empty info.
+
+    ## Episode End
+    Terminated with `info["is_success"]` when the normalised performance is at least 0.8
+    and no fingertip holds the cloth (placed and let go). Truncated at the time limit: 1.5
+    times what the scripted fold needs per fold, registered as 150 steps (7.5 s) for one
+    fold; `deltahands.envs.cloth.time_limit(folds)` gives it for a level (pass it as
+    `max_episode_steps`). A physics error (non-finite cloth or body state, a body escaping)
+    truncates the episode with zero reward and `info["physics_error"]`. The info also has
+    `normalized_performance`, `fold_error` (m), `held` (particles held), `pinched` (held
+    between two fingertips), `released` and `max_stretch`.
+
+    ## Arguments
+    `hand` (preset name, TOML path or `HandSpec`; default `"paper-9"`), `control`,
+    `action_mode`, `wrist_yaw` (False), `privileged` (True), `folds` (1 or 2),
+    `particle_grid` (0: none; 2 to 20), `max_episode_steps` (see Episode End),
+    `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
+    `"rgb_array"`). Unknown arguments raise `ArgumentError`.
+
+    ## Version History
+    - v0: first version.
+"""
+
+
+def _make_batch(num_envs, num_threads, hand, control, action_mode, wrist_yaw, privileged, folds, particle_grid, max_episode_steps):
+    spec = resolve_hand(hand)
+    if isinstance(folds, bool) or folds not in (1, 2):
+        raise ArgumentError(f"argument `folds`: allowed values 1, 2; got {folds!r}")
+    grid = particle_grid
+    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid == 1 or not 0 <= grid <= 20:
+        raise ArgumentError(f"argument `particle_grid`: expected 0 (none) or 2 to 20, got {particle_grid!r}")
+    batch = _native.cloth_batch(
+        spec,
+        num_envs,
+        num_threads,
+        control=check_control(control),
+        action_mode=action_mode,
+        wrist_yaw=bool(wrist_yaw),
+        privileged=bool(privileged),
+        folds=int(folds),
+        particle_grid=int(grid),
+        max_episode_steps=check_int("max_episode_steps", max_episode_steps, allow_none=True),
+    )
+    return spec, batch
+
+
+def time_limit(folds: int = 1) -> int:
+    """The level's time limit in env steps: 1.5 times what the scripted fold needs."""
+    if isinstance(folds, bool) or folds not in (1, 2):
+        raise ArgumentError(f"argument `folds`: allowed values 1, 2; got {folds!r}")
+    return _native.cloth_time_limit(int(folds))
+
+
+DEFAULTS = dict(
+    hand="paper-9",
+    control="actuators",
+    action_mode="absolute",
+    wrist_yaw=False,
+    privileged=True,
+    folds=1,
+    particle_grid=0,
+    max_episode_steps=None,
+)
+CAMERA = dict(eye=(0.17, -0.20, 0.10), target=(0.0, 0.01, 0.012), fov_deg=34.0)
+
+
+class ClothFoldEnv(DeltaHandsEnv):
+    __doc__ = "Cloth folding, one world (the batch with one env)." + DOC
+    DEFAULTS = DEFAULTS
+    make_batch = staticmethod(_make_batch)
+    _camera = CAMERA
+
+
+class ClothFoldVectorEnv(DeltaHandsVectorEnv):
+    __doc__ = "Cloth folding, many worlds stepped in parallel in Rust." + DOC
+    DEFAULTS = DEFAULTS
+    make_batch = staticmethod(_make_batch)
+    _camera = CAMERA
