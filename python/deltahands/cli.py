@@ -75,7 +75,9 @@ def _train(args) -> int:
     print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
     s = train(cfg, run_dir, progress_bar=not args.no_progress)
     print(f"success rate on {s['eval_episodes']} held-out episodes: {100 * s['success_rate']:.0f}%")
-    if "final_turns" in s:
+    if "final_normalized_performance" in s:
+        print(f"final normalised performance: {s['final_normalized_performance']:.2f}; at least 0.5 in {100 * s['half_fold_rate']:.0f}% of episodes")
+    elif "final_turns" in s:
         print(f"final cap angle: {s['final_turns']:.2f} turns; at least a quarter turn in {100 * s['quarter_turn_rate']:.0f}% of episodes")
     else:
         print(f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error {s['final_yaw_error_rad']:.3f} rad")
@@ -140,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--grid", type=int, help="actuation grid points per axis (default 5, the paper's grid)")
     c.set_defaults(func=_characterize)
     t = sub.add_parser("train", help="train PPO (stable-baselines3) on a DeltaHands env")
-    t.add_argument("--task", default="cube", choices=["cube", "cap"], help="the task whose shipped config to use (default cube); ignored with --config")
+    t.add_argument("--task", default="cube", choices=["cube", "cap", "cloth"], help="the task whose shipped config to use (default cube); ignored with --config")
     t.add_argument("--config", help="YAML config (default: the shipped config of --task)")
     t.add_argument("--hand", help="override env.hand (preset or TOML path)")
     t.add_argument("--control", help="override env.control (actuators, fingertips, synergy:<name>)")

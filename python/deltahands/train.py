@@ -24,7 +24,7 @@ from .errors import ArgumentError
 
 #: The shipped config of each task (`deltahands train --task NAME`), in the package and in
 #: `training/configs/`.
-TASK_CONFIGS = {"cube": "cube_reposition.yaml", "cap": "cap_twist.yaml"}
+TASK_CONFIGS = {"cube": "cube_reposition.yaml", "cap": "cap_twist.yaml", "cloth": "cloth_fold.yaml"}
 DEFAULT_CONFIG = TASK_CONFIGS["cube"]
 
 
@@ -71,11 +71,17 @@ def _cap_metrics(infos):
     return {"turns": float(t.mean()), "quarter_turn_rate": float(np.mean(t >= 0.25))}
 
 
+def _cloth_metrics(infos):
+    p = np.array([i["normalized_performance"] for i in infos])
+    return {"normalized_performance": float(p.mean()), "half_fold_rate": float(np.mean(p >= 0.5))}
+
+
 #: Per task (the env id's name): its curve metric (the first key its function returns),
 #: how to plot it (label, scale), and the function of the final infos of the episodes.
 TASK_METRICS = {
     "CubeReposition-v0": ("final pose error (mm, 0.1 rad = 5 mm)", 1e3, _cube_metrics),
     "CapTwist-v0": ("final cap angle (turns)", 1.0, _cap_metrics),
+    "ClothFold-v0": ("final normalised performance", 1.0, _cloth_metrics),
 }
 
 
@@ -89,7 +95,8 @@ def task_metrics(env_id: str):
 def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, policy=None, detail=False):
     """Success rate and the task's metric over `episodes` episodes on held-out seeds: for the
     cube the mean final pose error (goal position error plus `YAW_WEIGHT` times the yaw error,
-    m), for the cap the mean final angle (turns). With `detail`, also a dict of every metric of
+    m), for the cap the mean final angle (turns), for the cloth the mean final normalised
+    performance. With `detail`, also a dict of every metric of
     the task. `policy(obs) -> actions` replaces the model when given (baselines)."""
     n = min(episodes, cfg["num_envs"])
     venv = _make_env(cfg, seed, n)
@@ -138,12 +145,14 @@ def _plot(curve, path, title, env_id="DeltaHands/CubeReposition-v0"):
 
 
 def _metric_names(env_id):
-    return {"CubeReposition-v0": ["goal_distance"], "CapTwist-v0": ["turns"]}[env_id.split("/")[-1]]
+    return {"CubeReposition-v0": ["goal_distance"], "CapTwist-v0": ["turns"], "ClothFold-v0": ["normalized_performance"]}[env_id.split("/")[-1]]
 
 
 def _summary_metrics(env_id, m):
     if env_id.endswith("CubeReposition-v0"):
         return {"final_pose_error_m": m["goal_distance"], "final_goal_distance_m": m["position_error"], "final_yaw_error_rad": m["yaw_error"]}
+    if env_id.endswith("ClothFold-v0"):
+        return {"final_normalized_performance": m["normalized_performance"], "half_fold_rate": m["half_fold_rate"]}
     return {"final_turns": m["turns"], "quarter_turn_rate": m["quarter_turn_rate"]}
 
 
