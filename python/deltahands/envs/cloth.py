@@ -62,17 +62,19 @@ DOC = """
 
     ## Starting State
     The cloth flat on the table, centred within 3 mm of the origin and yawed within
-    +-0.1 rad; stretch and bending compliance, areal density and its friction with the table
-    (static 0.5 to 0.7) and the fingertips (0.8 to 1.0; kinetic 0.85 of static) drawn per
-    episode. The palm over the origin with the fingertips at mid stroke 15 mm above the
+    +-0.05 rad (the arm has placed the hand roughly square to it; the wrist does not turn by
+    default); stretch (5e-8 to 2e-7 m/N) and bending (0.3 to 3 m/N) compliance, areal density
+    and its friction with the table (static 0.5 to 0.7) and the fingertips (0.8 to 1.0; kinetic
+    0.85 of static) drawn per episode. The palm over the origin with the fingertips at mid stroke 15 mm above the
     table, spread on a 35 mm ring. `reset` returns an empty info.
 
     ## Episode End
     Terminated with `info["is_success"]` when the normalised performance is at least 0.8
     and no fingertip holds the cloth (placed and let go). Truncated at the time limit: 1.5
-    times what the scripted fold needs per fold, registered as 150 steps (7.5 s) for one
-    fold; `deltahands.envs.cloth.time_limit(folds)` gives it for a level (pass it as
-    `max_episode_steps`). A physics error (non-finite cloth or body state, a body escaping)
+    times what the scripted fold needs per fold (the slowest of 100 seeds, 83 steps),
+    registered as 125 steps (6.25 s) for one fold; `deltahands.envs.cloth.time_limit(folds)`
+    gives it for a level (249 for two folds, extrapolated: there is no scripted second fold;
+    pass it as `max_episode_steps`). A physics error (non-finite cloth or body state, a body escaping)
     truncates the episode with zero reward and `info["physics_error"]`. The info also has
     `normalized_performance`, `fold_error` (m), `held` (particles held), `pinched` (held
     between two fingertips), `released` and `max_stretch`.
@@ -83,6 +85,12 @@ DOC = """
     `particle_grid` (0: none; 2 to 20), `max_episode_steps` (see Episode End),
     `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
     `"rgb_array"`). Unknown arguments raise `ArgumentError`.
+
+    The scripted reference fold (`deltahands.policies.ClothScriptedPolicy`, privileged
+    observations: two fingertip pairs pinch the moving edge near its corners, the wrist carries
+    them round the fold line, places them, the pairs open) succeeds in 99 of 100 seeded
+    episodes with paper-9 (seeds 1000 to 1099; mean final normalised performance 0.83, 76
+    steps on average), 95 with paper-12 and 88 with paper-5.
 
     ## Version History
     - v0: first version.
