@@ -194,3 +194,25 @@ def test_rendering(env_id):
     venv.reset(seed=0)
     frames = venv.render()
     assert len(frames) == 2 and frames[0].shape == (480, 480, 3)
+
+
+@pytest.mark.parametrize(
+    "env_id, control",
+    [
+        ("DeltaHands/CubeReposition-v0", "synergy:circle"),
+        ("DeltaHands/CubeReposition-v0", "synergy:circle_xy"),
+        ("DeltaHands/CapTwist-v0", "synergy:circle"),
+        ("DeltaHands/ClothFold-v0", "synergy:square"),
+    ],
+)
+def test_delta_mode_synergy_starts_from_the_reset_pose(env_id, control):
+    # Delta mode starts from the latent closest to the reset's actuators, so a zero action
+    # holds the reset pose (the cube's grasp) instead of jumping to the latent's mid-range.
+    env = gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point", control=control, action_mode="delta")
+    obs, _ = env.reset(seed=0)
+    m = env.unwrapped.hand.num_actuators
+    start = obs[:, :m].copy()
+    for _ in range(20):
+        obs, _, term, trunc, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+        assert not term.any()
+    assert np.abs(obs[:, :m] - start).max() < 2e-4

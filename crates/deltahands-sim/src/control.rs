@@ -147,9 +147,68 @@ impl ActionMap {
                     })
                     .collect()
             }
-            // A synergy has no exact inverse; delta mode starts from its mid-range.
-            Control::Synergy(_) => vec![0.0; self.hand_dim],
+            // A synergy has no exact inverse: delta mode starts from the latent whose
+            // actuators come closest to `a` (so a reset's grasp is held, not dropped).
+            Control::Synergy(_) => self.fit_latent(hand, a),
         }
+    }
+
+    /// The latent in [-1, 1]^k whose actuators are closest to `a` (least squares over the
+    /// strokes, damped Gauss-Newton with a finite-difference Jacobian from the mid-range).
+    fn fit_latent(&self, hand: &Hand, a: &[f64]) -> Vec<f64> {
+        let k = self.hand_dim;
+        let m = a.len();
+        let stroke = hand.actuator_stroke();
+        let mut z = vec![0.0; k];
+        let mut out = vec![0.0; m];
+        let residual = |z: &[f64], out: &mut Vec<f64>| -> Vec<f64> {
+            self.actuators(hand, z, out);
+            out.iter()
+                .zip(a)
+                .zip(stroke)
+                .map(|((o, t), s)| (o - t) / s)
+                .collect()
+        };
+        let cost = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+        let mut r = residual(&z, &mut out);
+        let eps = 1e-4;
+        for _ in 0..30 {
+            let mut jac = nalgebra::DMatrix::zeros(m, k);
+            for j in 0..k {
+                let mut zp = z.clone();
+                zp[j] += eps;
+                let rp = residual(&zp, &mut out);
+                for i in 0..m {
+                    jac[(i, j)] = (rp[i] - r[i]) / eps;
+                }
+            }
+            let rv = nalgebra::DVector::from_column_slice(&r);
+            let jt = jac.transpose();
+            let lhs = &jt * &jac + nalgebra::DMatrix::identity(k, k) * 1e-6;
+            let Some(step) = lhs.lu().solve(&(-(&jt * rv))) else {
+                break;
+            };
+            let next: Vec<f64> = z
+                .iter()
+                .zip(step.iter())
+                .map(|(v, d)| (v + d).clamp(-1.0, 1.0))
+                .collect();
+            let rn = residual(&next, &mut out);
+            if cost(&rn) >= cost(&r) {
+                break;
+            }
+            let moved = next
+                .iter()
+                .zip(&z)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            z = next;
+            r = rn;
+            if moved < 1e-7 {
+                break;
+            }
+        }
+        z
     }
 
     /// Actuator targets (m) for a normalised hand target `z` (each in [-1, 1]).
