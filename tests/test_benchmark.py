@@ -59,7 +59,7 @@ def test_smoke_suite_report_has_every_cell_and_finite_numbers(smoke):
     assert elapsed < 120, f"smoke suite and report took {elapsed:.0f} s, the budget is 2 minutes"
     suite = load_suite(SMOKE)
     cells = [(t["name"], s["name"]) for t in suite["tasks"] for s in t["action_spaces"]]
-    assert len(cells) == 8 and result["failed"] == {} and result["skipped_tasks"] == {}
+    assert len(cells) == 12 and result["failed"] == {} and result["skipped_tasks"] == {}
     assert len(result["trained"]) == len(cells) * len(suite["seeds"])
 
     md = open(os.path.join(out, "report", "report.md")).read()
@@ -80,9 +80,11 @@ def test_smoke_suite_report_has_every_cell_and_finite_numbers(smoke):
             lo, m, hi = (float(r[f"{k}_{p}"]) for p in ("low", "mean", "high"))
             assert all(map(math.isfinite, (lo, m, hi))) and lo - 1e-9 <= m <= hi + 1e-9, (r["task"], r["action_space"], k, lo, m, hi)
         assert 0 <= float(r["final_success_mean"]) <= 1 and 0 <= float(r["success_auc_mean"]) <= 1 and 0 <= float(r["random_fraction_mean"]) <= 1
-        assert int(r["action_dim"]) == {"paper-12": 12, "paper-9": 9, "paper-5": 5, "synergy:circle": 3}[r["action_space"]]
+        hand_dims = {"paper-12": 12, "paper-9": 9, "paper-5": 5, "synergy:circle": 3, "synergy:square": 4}[r["action_space"]]
+        wrist = 3 if r["task"] == "ClothFold" else 0  # the cloth's wrist moves in x, y, z
+        assert int(r["action_dim"]) == hand_dims + wrist
 
-    for name in ["aggregates.png", "curves_CubeReposition.png", "curves_CapTwist.png"]:
+    for name in ["aggregates.png", "curves_CubeReposition.png", "curves_CapTwist.png", "curves_ClothFold.png"]:
         with open(os.path.join(out, "report", name), "rb") as f:
             assert f.read(8) == b"\x89PNG\r\n\x1a\n", name
 

@@ -40,3 +40,16 @@ tasks:
       - {name: paper-9, hand: paper-9}
       - {name: paper-5, hand: paper-5}
       - {name: "synergy:circle", hand: paper-9, control: "synergy:circle", group: synergy}
+  - task: cloth
+    name: ClothFold
+    env_id: DeltaHands/ClothFold-v0
+    config: cloth_fold.yaml
+    timesteps: 2048
+    set:
+      <<: *tiny
+      env.max_episode_steps: 40  # 2 s instead of 6.25 s: the evaluations stay short
+    action_spaces:
+      - {name: paper-12, hand: paper-12}
+      - {name: paper-9, hand: paper-9}
+      - {name: paper-5, hand: paper-5}
+      - {name: "synergy:square", hand: paper-9, control: "synergy:square", group: synergy}
