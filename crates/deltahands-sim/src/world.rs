@@ -418,9 +418,6 @@ impl World {
             // Off the thread the cap spins on the smooth neck; a little damping (1/s) stands
             // for the neck's friction.
             bodies[cap].set_angular_damping(RELEASED_CAP_DAMPING);
-            // A released cap falling back onto the neck (0.5 m/s: 5 mm per step) must meet it:
-            // predict its contacts 10 mm ahead (rapier's default is 0.02 mm here).
-            bodies[cap].set_soft_ccd_prediction(0.01);
 
             let bottle_pose = convert::na_pose(bodies[bottle].position());
             let seat = bottle_pose * Translation3::from(Vector3::from(t.bottle_anchor));
@@ -1252,6 +1249,10 @@ impl World {
                 joint.limit_axes = JointAxesMask::empty();
                 joint.motor_axes = JointAxesMask::empty();
                 joint.contacts_enabled = true;
+                // A free cap falling back onto the neck (0.5 m/s: 5 mm per step) must meet
+                // it: predict its contacts 10 mm ahead (rapier's default is 0.02 mm here).
+                // Only from now on: on the thread the prediction only adds contacts to solve.
+                self.s.bodies[self.h.objects[spec.cap]].set_soft_ccd_prediction(0.01);
             }
         }
     }
