@@ -334,14 +334,14 @@ class ClothScriptedPolicy:
         return self._palm(pts, z_in, z_out, zc - z_in)
 
 
-def evaluate_cap_scripted(hand: str = "paper-9", episodes: int = 100, seed: int = 1000, **env_kwargs) -> dict:
-    """Success rate, mean turns and mean steps of the scripted gait over `episodes`
-    seeded episodes."""
+def _run_episodes(env_id: str, policy_cls, hand: str, episodes: int, seed: int, metric: str, **env_kwargs):
+    """Run a scripted policy on seeded episodes: (successes, final `info[metric]` of each
+    episode, steps of each successful one)."""
     import gymnasium as gym
 
-    env = gym.make("DeltaHands/CapTwist-v0", hand=hand, **env_kwargs)
-    pol = CapScriptedPolicy(env)
-    wins, turns, steps = 0, [], []
+    env = gym.make(env_id, hand=hand, **env_kwargs)
+    pol = policy_cls(env)
+    wins, finals, steps = 0, [], []
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
         pol.reset()
@@ -351,10 +351,17 @@ def evaluate_cap_scripted(hand: str = "paper-9", episodes: int = 100, seed: int 
             n += 1
             if term or trunc:
                 wins += bool(info["is_success"])
-                turns.append(info["turns"])
+                finals.append(info[metric])
                 if info["is_success"]:
                     steps.append(n)
                 break
+    return wins, finals, steps
+
+
+def evaluate_cap_scripted(hand: str = "paper-9", episodes: int = 100, seed: int = 1000, **env_kwargs) -> dict:
+    """Success rate, mean turns and mean steps of the scripted gait over `episodes`
+    seeded episodes."""
+    wins, turns, steps = _run_episodes("DeltaHands/CapTwist-v0", CapScriptedPolicy, hand, episodes, seed, "turns", **env_kwargs)
     return {"success": wins / episodes, "turns": float(np.mean(turns)), "steps": float(np.mean(steps)) if steps else float("nan")}
 
 
@@ -379,24 +386,7 @@ def evaluate_cube_scripted(hand: str, episodes: int = 100, seed: int = 1000) -> 
 def evaluate_cloth_scripted(hand: str = "paper-9", episodes: int = 100, seed: int = 1000, **env_kwargs) -> dict:
     """Success rate, mean final normalised performance and mean and largest steps of the
     scripted fold over `episodes` seeded episodes."""
-    import gymnasium as gym
-
-    env = gym.make("DeltaHands/ClothFold-v0", hand=hand, **env_kwargs)
-    pol = ClothScriptedPolicy(env)
-    wins, perf, steps = 0, [], []
-    for ep in range(episodes):
-        obs, _ = env.reset(seed=seed + ep)
-        pol.reset()
-        n = 0
-        while True:
-            obs, _, term, trunc, info = env.step(pol(obs))
-            n += 1
-            if term or trunc:
-                wins += bool(info["is_success"])
-                perf.append(info["normalized_performance"])
-                if info["is_success"]:
-                    steps.append(n)
-                break
+    wins, perf, steps = _run_episodes("DeltaHands/ClothFold-v0", ClothScriptedPolicy, hand, episodes, seed, "normalized_performance", **env_kwargs)
     return {
         "success": wins / episodes,
         "normalized_performance": float(np.mean(perf)),

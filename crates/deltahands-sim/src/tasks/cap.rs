@@ -15,7 +15,7 @@ use crate::control::{ActionMode, Control};
 use crate::grasp::{actuators_for_tips, grasp_height, palm_down_at, ring};
 use crate::scenes::{cap_on_bottle, CapSpec, BOTTLE, CAP, OPEN_GAP};
 use crate::tasks::driver::{scrub, Driver};
-use crate::tasks::{StepOut, Task, TaskInfo};
+use crate::tasks::{check_positive, check_range, StepOut, Task, TaskInfo};
 use crate::thread::{ThreadPhase, ThreadSpec};
 use crate::world::{PhysicsParams, Snapshot, World};
 
@@ -161,32 +161,16 @@ impl CapConfig {
 
     fn check(&self) -> Result<()> {
         let mut p = Vec::new();
-        let range = |p: &mut Vec<Problem>, name: &str, r: [f64; 2], lo: f64, hi: f64| {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] >= lo && r[0] <= r[1] && r[1] <= hi) {
-                p.push(Problem::new(
-                    name,
-                    format!("need finite {lo} <= low <= high <= {hi}, got {r:?}"),
-                ));
-            }
-        };
-        range(&mut p, "static_torque", self.static_torque, 0.0, 1.0);
-        range(&mut p, "kinetic_ratio", self.kinetic_ratio, 0.0, 1.0);
-        range(&mut p, "friction", self.friction, 0.0, 10.0);
-        range(&mut p, "mass", self.mass, 1e-4, 1.0);
-        let pos = |p: &mut Vec<Problem>, name: &str, v: f64| {
-            if !(v.is_finite() && v > 0.0) {
-                p.push(Problem::new(
-                    name,
-                    format!("must be finite and > 0, got {v}"),
-                ));
-            }
-        };
-        pos(&mut p, "pitch", self.pitch);
-        pos(&mut p, "free_turns", self.free_turns);
-        pos(&mut p, "target_turns", self.target_turns);
-        pos(&mut p, "remove_height", self.remove_height);
-        pos(&mut p, "fall_tilt", self.fall_tilt);
-        pos(&mut p, "viscous", self.viscous);
+        check_range(&mut p, "static_torque", self.static_torque, 0.0, 1.0);
+        check_range(&mut p, "kinetic_ratio", self.kinetic_ratio, 0.0, 1.0);
+        check_range(&mut p, "friction", self.friction, 0.0, 10.0);
+        check_range(&mut p, "mass", self.mass, 1e-4, 1.0);
+        check_positive(&mut p, "pitch", self.pitch);
+        check_positive(&mut p, "free_turns", self.free_turns);
+        check_positive(&mut p, "target_turns", self.target_turns);
+        check_positive(&mut p, "remove_height", self.remove_height);
+        check_positive(&mut p, "fall_tilt", self.fall_tilt);
+        check_positive(&mut p, "viscous", self.viscous);
         if !self.remove && self.target_turns > self.free_turns {
             p.push(Problem::new(
                 "target_turns",

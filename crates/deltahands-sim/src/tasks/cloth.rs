@@ -25,7 +25,7 @@ use crate::control::{ActionMode, Control};
 use crate::grasp::{actuators_for_tips, grasp_height, palm_down_at, ring};
 use crate::scene::{SceneSpec, TableSpec};
 use crate::tasks::driver::{scrub, Driver};
-use crate::tasks::{StepOut, Task, TaskInfo};
+use crate::tasks::{check_range, StepOut, Task, TaskInfo};
 use crate::world::{PhysicsParams, Snapshot, World};
 
 /// Reward coefficients (see the env docstring).
@@ -150,26 +150,18 @@ impl ClothConfig {
 
     fn check(&self) -> Result<()> {
         let mut p = Vec::new();
-        let range = |p: &mut Vec<Problem>, name: &str, r: [f64; 2], lo: f64, hi: f64| {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] >= lo && r[0] <= r[1] && r[1] <= hi) {
-                p.push(Problem::new(
-                    name,
-                    format!("need finite {lo} <= low <= high <= {hi}, got {r:?}"),
-                ));
-            }
-        };
-        range(&mut p, "side", self.side, 0.02, 0.2);
-        range(
+        check_range(&mut p, "side", self.side, 0.02, 0.2);
+        check_range(
             &mut p,
             "stretch_compliance",
             self.stretch_compliance,
             0.0,
             1e-3,
         );
-        range(&mut p, "bend_compliance", self.bend_compliance, 0.0, 100.0);
-        range(&mut p, "areal_density", self.areal_density, 0.01, 5.0);
-        range(&mut p, "table_friction", self.table_friction, 0.0, 5.0);
-        range(&mut p, "tip_friction", self.tip_friction, 0.0, 5.0);
+        check_range(&mut p, "bend_compliance", self.bend_compliance, 0.0, 100.0);
+        check_range(&mut p, "areal_density", self.areal_density, 0.01, 5.0);
+        check_range(&mut p, "table_friction", self.table_friction, 0.0, 5.0);
+        check_range(&mut p, "tip_friction", self.tip_friction, 0.0, 5.0);
         if !(self.kinetic_ratio.is_finite()
             && self.kinetic_ratio > 0.0
             && self.kinetic_ratio <= 1.0)

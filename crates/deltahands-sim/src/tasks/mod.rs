@@ -8,7 +8,27 @@ pub mod driver;
 
 use std::sync::Arc;
 
-use deltahands_core::Result;
+use deltahands_core::{Problem, Result};
+
+/// Config checks shared by the tasks: a range `[low, high]` with `lo <= low <= high <= hi`.
+pub(crate) fn check_range(p: &mut Vec<Problem>, name: &str, r: [f64; 2], lo: f64, hi: f64) {
+    if !(r[0].is_finite() && r[1].is_finite() && r[0] >= lo && r[0] <= r[1] && r[1] <= hi) {
+        p.push(Problem::new(
+            name,
+            format!("need finite {lo} <= low <= high <= {hi}, got {r:?}"),
+        ));
+    }
+}
+
+/// A finite value > 0.
+pub(crate) fn check_positive(p: &mut Vec<Problem>, name: &str, v: f64) {
+    if !(v.is_finite() && v > 0.0) {
+        p.push(Problem::new(
+            name,
+            format!("must be finite and > 0, got {v}"),
+        ));
+    }
+}
 
 /// What a task reports per step besides observation and reward: named flags and values,
 /// in a fixed order (the Python info keys).
