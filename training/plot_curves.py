@@ -32,7 +32,7 @@ def main(out, runs):
         axes[1].plot(steps, [scale * float(r[key]) for r in rows], "s-", label=label)
         task = s["env_id"].split("/")[-1]
     axes[0].set(xlabel="env steps (millions)", ylabel="success rate (deterministic policy)", ylim=(-0.02, 1.02), title=task)
-    ylabel = "final pose error (mm)" if key == "goal_distance" else "final cap angle (turns)"
+    ylabel = {"goal_distance": "final pose error (mm)", "turns": "final cap angle (turns)", "normalized_performance": "final normalised performance"}.get(key, key)
     axes[1].set(xlabel="env steps (millions)", ylabel=ylabel, title=task)
     axes[0].legend(fontsize=8)
     fig.tight_layout()

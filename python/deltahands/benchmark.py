@@ -286,10 +286,20 @@ def finished(run_dir: str) -> bool:
 # Provenance
 
 
+_LOADED: dict = {}
+
+
 def git_commit(path: str | None = None) -> dict:
     """The git commit of the repository holding this package (or `path`), and whether the
-    working tree had uncommitted changes."""
+    working tree had uncommitted changes, as it was when this process first asked: the code a
+    running suite executes is what it imported at its start, even if the checkout moves on."""
     here = path or os.path.dirname(os.path.abspath(__file__))
+    if here not in _LOADED:
+        _LOADED[here] = _git_commit(here)
+    return _LOADED[here]
+
+
+def _git_commit(here: str) -> dict:
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10, check=True).stdout.strip()
         status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here, capture_output=True, text=True, timeout=10, check=True).stdout
