@@ -342,17 +342,11 @@ class UsefulStateUnavailable(Exception):
     """The env does not (yet) expose what its useful-state test reads."""
 
 
-def _slices(layout):
-    out, i = {}, 0
-    for name, n, _ in layout:
-        out[name] = slice(i, i + n)
-        i += n
-    return out
-
-
 def _cube_held(venv, obs, info):
     """A stable grasp: the cube not dropped (the episode still on), still (under 1 cm/s and
     0.5 rad/s) and touched by at least two fingertips (contact force over 0.05 N)."""
+    from .policies import _slices
+
     sl = _slices(venv.observation_layout)
     if "cube_velocity" not in sl or "fingertip_forces" not in sl:
         raise UsefulStateUnavailable("needs the privileged observations (cube_velocity, fingertip_forces)")

@@ -788,15 +788,31 @@ impl World {
             body.reset_torques(false);
         }
         self.track_thread(dt);
+        // With a cloth, the same pass over the tips' contacts gives each tip's squeeze: its
+        // normal force against the table or another tip.
+        let radius = self.hand.spec().tip.radius;
+        let mut motions: Vec<TipMotion> = cloth_starts
+            .iter()
+            .enumerate()
+            .map(|(k, &start)| TipMotion {
+                start,
+                end: self.tip_position(k),
+                radius,
+                table_force: 0.0,
+                tip_force: None,
+            })
+            .collect();
         let s = &mut self.s;
         for (k, &c) in self.h.tip_colliders.iter().enumerate() {
             let mut f = Vector3::zeros();
             for pair in s.narrow_phase.contact_pairs_with(c) {
                 let mut on_first = Vector3::zeros();
+                let mut normal = 0.0;
                 for m in pair.solver_manifolds() {
                     let n = convert::na(m.data.normal);
                     for p in &m.points {
                         on_first += contact_impulse(&n, &p.data);
+                        normal += p.data.impulse as f64;
                     }
                 }
                 f += if pair.collider1 == c {
@@ -804,49 +820,15 @@ impl World {
                 } else {
                     -on_first
                 };
-            }
-            self.force_acc[k] += f / dt;
-        }
-        if self.s.cloth.is_some() {
-            self.step_cloth(&cloth_starts, dt);
-        }
-        self.steps_since_sense += 1;
-        self.check();
-    }
-
-    /// The cloth follows rapier's step: each fingertip sphere sweeps from where it was to
-    /// where it is, squeezing with this step's normal contact force against the table or
-    /// another tip.
-    fn step_cloth(&mut self, starts: &[Vector3<f64>], dt: f64) {
-        let n = self.hand.num_fingers();
-        let radius = self.hand.spec().tip.radius;
-        let mut motions: Vec<TipMotion> = (0..n)
-            .map(|k| TipMotion {
-                start: starts[k],
-                end: self.tip_position(k),
-                radius,
-                table_force: 0.0,
-                tip_force: None,
-            })
-            .collect();
-        let s = &self.s;
-        for (k, &c) in self.h.tip_colliders.iter().enumerate() {
-            for pair in s.narrow_phase.contact_pairs_with(c) {
+                let normal = normal / dt;
+                if motions.is_empty() || normal <= 0.0 {
+                    continue;
+                }
                 let other = if pair.collider1 == c {
                     pair.collider2
                 } else {
                     pair.collider1
                 };
-                let normal: f64 = pair
-                    .solver_manifolds()
-                    .iter()
-                    .flat_map(|m| m.points.iter())
-                    .map(|p| p.data.impulse as f64)
-                    .sum::<f64>()
-                    / dt;
-                if normal <= 0.0 {
-                    continue;
-                }
                 if Some(other) == self.h.table_collider {
                     motions[k].table_force += normal;
                 } else if let Some(j) = self.h.tip_colliders.iter().position(|&t| t == other) {
@@ -855,11 +837,16 @@ impl World {
                     }
                 }
             }
+            self.force_acc[k] += f / dt;
         }
+        // The cloth follows rapier's step: each fingertip sphere sweeps from where it was to
+        // where it is now.
         let g = self.params.gravity;
-        if let Some(cloth) = self.s.cloth.as_mut() {
+        if let Some(cloth) = s.cloth.as_mut() {
             cloth.step(dt, g, &motions);
         }
+        self.steps_since_sense += 1;
+        self.check();
     }
 
     /// Lay a cloth on the table (replacing any); it is part of the snapshot from now on.
