@@ -7,6 +7,7 @@ pub mod cloth;
 pub mod compliance;
 pub mod control;
 mod convert;
+mod denormals;
 pub mod experiments;
 pub mod grasp;
 pub mod scene;

@@ -747,6 +747,7 @@ impl World {
         if self.s.error.is_some() {
             return;
         }
+        let _ftz = crate::denormals::FlushGuard::new();
         let dt = self.params.schedule.dt;
         let stroke = self.hand.actuator_stroke();
         for (a, s) in self.s.actuators.iter_mut().zip(stroke) {
