@@ -16,6 +16,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from deltahands import tasks  # noqa: E402
+
 
 def main(out, runs):
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
@@ -28,12 +30,11 @@ def main(out, runs):
         steps = [int(r["timesteps"]) / 1e6 for r in rows]
         label = f"{s['hand']}, {s['control']}"
         axes[0].plot(steps, [float(r["success_rate"]) for r in rows], "o-", label=label)
-        scale = 1e3 if key == "goal_distance" else 1.0
-        axes[1].plot(steps, [scale * float(r[key]) for r in rows], "s-", label=label)
+        curve = tasks.get(s["env_id"]).curve
+        axes[1].plot(steps, [curve.scale * float(r[key]) for r in rows], "s-", label=label)
         task = s["env_id"].split("/")[-1]
     axes[0].set(xlabel="env steps (millions)", ylabel="success rate (deterministic policy)", ylim=(-0.02, 1.02), title=task)
-    ylabel = {"goal_distance": "final pose error (mm)", "turns": "final cap angle (turns)", "normalized_performance": "final normalised performance"}.get(key, key)
-    axes[1].set(xlabel="env steps (millions)", ylabel=ylabel, title=task)
+    axes[1].set(xlabel="env steps (millions)", ylabel=curve.label, title=task)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=100)

@@ -38,6 +38,7 @@ import numpy as np
 import yaml
 
 from .errors import ArgumentError, ConfigError
+from .train import set_dotted
 
 SUITE_KEYS = {"name", "description", "seeds", "random_actions", "tasks"}
 TASK_KEYS = {"task", "name", "env_id", "config", "timesteps", "set", "seeds", "random_actions", "action_spaces"}
@@ -107,6 +108,19 @@ def _check_keys(where, d, allowed, problems):
     return True
 
 
+def _fill_from_registry(t: dict) -> None:
+    """A suite task's row name and env id default to its registry entry's."""
+    from . import tasks
+
+    if t.get("task") in tasks.names():
+        e = tasks.get(t["task"])
+        t.setdefault("name", e.label)
+        t.setdefault("env_id", e.id)
+    else:
+        t.setdefault("name", str(t.get("task")))
+        t.setdefault("env_id", "")
+
+
 def load_suite(path: str) -> dict:
     """The suite at `path`, validated (every problem reported at once, with its field)."""
     path = find_suite(path)
@@ -131,9 +145,10 @@ def load_suite(path: str) -> dict:
         w = f"tasks[{i}]"
         if not _check_keys(w, t, TASK_KEYS, problems):
             continue
-        for k in ("task", "name", "env_id", "timesteps", "action_spaces"):
+        for k in ("task", "timesteps", "action_spaces"):
             if k not in t:
                 problems.append(f"{w}.{k}: missing")
+        _fill_from_registry(t)
         if t.get("task") in names:
             problems.append(f"{w}.task: {t.get('task')!r} listed twice")
         names.add(t.get("task"))
@@ -175,11 +190,12 @@ def space_name(s: dict) -> str:
 
 
 def _config_text(entry: dict, suite_path: str) -> str | None:
-    """The task's shipped config: `TASK_CONFIGS[task]`, else the file named by `config` in
-    the package's configs, beside the suite, in training/configs or as a path."""
-    from .train import TASK_CONFIGS
+    """The task's training config: the file named by the suite's `config`, else the task's
+    shipped one (`deltahands.tasks`); looked up in the package's configs, beside the suite,
+    in training/configs or as a path."""
+    from . import tasks
 
-    name = TASK_CONFIGS.get(entry["task"], entry.get("config"))
+    name = entry.get("config") or (tasks.get(entry["task"]).train_config if entry["task"] in tasks.names() else None)
     if name is None:
         return None
     pkg = resources.files("deltahands.configs").joinpath(name)
@@ -199,25 +215,16 @@ def _unavailable(entry: dict, suite_path: str) -> str | None:
 
     import deltahands  # noqa: F401  (registers the DeltaHands ids)
 
+    from . import tasks
+
+    if entry["task"] not in tasks.names():
+        return f"task {entry['task']!r} is not registered in this install (deltahands.tasks has {', '.join(tasks.names())})"
     env_id = entry["env_id"]
     if env_id not in gym.registry:
         return f"{env_id} is not registered in this install (its env is not built yet?)"
-    from . import train as tr
-
-    name = env_id.split("/")[-1]
-    if name not in tr.TASK_METRICS:
-        return f"deltahands.train has no training metrics for {name} (TASK_METRICS) yet"
     if _config_text(entry, suite_path) is None:
-        return f"no shipped training config for task {entry['task']!r} (TASK_CONFIGS or {entry.get('config')!r})"
+        return f"no training config for task {entry['task']!r} ({entry.get('config')!r})"
     return None
-
-
-def _set(cfg: dict, key: str, value):
-    node = cfg
-    parts = key.split(".")
-    for p in parts[:-1]:
-        node = node.setdefault(p, {})
-    node[parts[-1]] = value
 
 
 def run_config(entry: dict, space: dict, seed: int, suite_path: str) -> dict:
@@ -225,7 +232,7 @@ def run_config(entry: dict, space: dict, seed: int, suite_path: str) -> dict:
     budget, the action space (env.hand, env.control, env extras) and the seed."""
     cfg = yaml.safe_load(_config_text(entry, suite_path))
     for k, v in (entry.get("set") or {}).items():
-        _set(cfg, k, copy.deepcopy(v))
+        set_dotted(cfg, k, copy.deepcopy(v))
     cfg["total_timesteps"] = int(entry["timesteps"])
     cfg["env_id"] = entry["env_id"]
     env = cfg.setdefault("env", {})
@@ -342,56 +349,20 @@ class UsefulStateUnavailable(Exception):
     """The env does not (yet) expose what its useful-state test reads."""
 
 
-def _cube_held(venv, obs, info):
-    """A stable grasp: the cube not dropped (the episode still on), still (under 1 cm/s and
-    0.5 rad/s) and touched by at least two fingertips (contact force over 0.05 N)."""
-    from .policies import _slices
-
-    sl = _slices(venv.observation_layout)
-    if "cube_velocity" not in sl or "fingertip_forces" not in sl:
-        raise UsefulStateUnavailable("needs the privileged observations (cube_velocity, fingertip_forces)")
-    n = obs.shape[0]
-    vel = obs[:, sl["cube_velocity"]]
-    tips = np.linalg.norm(obs[:, sl["fingertip_forces"]].reshape(n, venv.hand.num_fingers, 3), axis=-1)
-    return (np.linalg.norm(vel[:, :3], axis=1) < 0.01) & (np.linalg.norm(vel[:, 3:], axis=1) < 0.5) & ((tips > 0.05).sum(axis=1) >= 2)
-
-
-def _cap_all_fingers(venv, obs, info):
-    """Every fingertip touching the cap (`info["contacts"]` equals the number of fingers)."""
-    if "contacts" not in venv.info_keys:
-        raise UsefulStateUnavailable("the env's info has no `contacts`")
-    return np.asarray(info["contacts"]) >= venv.hand.num_fingers
-
-
-def _cloth_pinched(venv, obs, info):
-    """The cloth pinched between fingertips (`info["pinched"]`, true or a count >= 1): the
-    hook for the cloth task, whose env provides that key."""
-    if "pinched" not in venv.info_keys:
-        raise UsefulStateUnavailable(f"the env's info has no `pinched` (info keys: {', '.join(venv.info_keys)})")
-    return np.asarray(info["pinched"]).astype(float) >= 1
-
-
-#: Per task (env id name): (what counts as a useful contact state, its test
-#: `(vector env, last observations, last info) -> bool per env`).
-USEFUL_STATES = {
-    "CubeReposition-v0": ("cube held in a stable grasp (not dropped, still, >= 2 fingertips in contact)", _cube_held),
-    "CapTwist-v0": ("every fingertip touching the cap", _cap_all_fingers),
-    "ClothFold-v0": ("cloth pinched between fingertips (info['pinched'])", _cloth_pinched),
-}
-
-
 def random_action_measure(env_id: str, env_kwargs: dict, samples: int = 256, sequence: int = 2, hold_steps: int = 30, seed: int = 0) -> dict:
     """Training-free: the fraction of `samples` random action sequences (`sequence` actions
     drawn uniformly in the action box, absolute targets, each held for `hold_steps` env
     steps, from the task's start state) that end in the task's useful contact state
-    (`USEFUL_STATES`). An episode that ends before the sequence does counts as a failure.
+    (the task's `TaskEntry.useful_state`). An episode that ends before the sequence does counts as a failure.
     Returns counts, the fraction with a 95% Wilson interval, and the state's description."""
     import gymnasium as gym
 
-    name = env_id.split("/")[-1]
-    if name not in USEFUL_STATES:
-        return {"available": False, "reason": f"no useful-state test for {name} (deltahands.benchmark.USEFUL_STATES)"}
-    desc, test = USEFUL_STATES[name]
+    from . import tasks
+
+    entry = tasks.get(env_id)
+    if entry.useful_state is None:
+        return {"available": False, "reason": f"no useful-state test for {entry.name} (its TaskEntry.useful_state)"}
+    desc, test = entry.useful_state
     kw = dict(env_kwargs)
     kw["action_mode"] = "absolute"
     venv = gym.make_vec(env_id, num_envs=int(samples), vectorization_mode="vector_entry_point", **kw)

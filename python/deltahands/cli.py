@@ -71,16 +71,13 @@ def _train(args) -> int:
         k, v = kv.split("=", 1)
         overrides[k] = yaml.safe_load(v)
     cfg = load_config(args.config, overrides, task=args.task)
+    from . import tasks
+
     run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}")
     print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
     s = train(cfg, run_dir, progress_bar=not args.no_progress)
     print(f"success rate on {s['eval_episodes']} held-out episodes: {100 * s['success_rate']:.0f}%")
-    if "final_normalized_performance" in s:
-        print(f"final normalised performance: {s['final_normalized_performance']:.2f}; at least 0.5 in {100 * s['half_fold_rate']:.0f}% of episodes")
-    elif "final_turns" in s:
-        print(f"final cap angle: {s['final_turns']:.2f} turns; at least a quarter turn in {100 * s['quarter_turn_rate']:.0f}% of episodes")
-    else:
-        print(f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error {s['final_yaw_error_rad']:.3f} rad")
+    print(tasks.get(cfg["env_id"]).describe(s))
     print(f"env steps/s: {s['env_steps_per_s']:.0f}, wall time: {s['wall_time_s'] / 60:.1f} min")
     print(f"learning curve: {os.path.join(run_dir, 'learning_curve.png')}; replay: deltahands enjoy {run_dir} --gif replay.gif")
     return 0
@@ -127,6 +124,9 @@ def _report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import tasks
+
+    task_names = tasks.names()
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
     sub = p.add_subparsers(dest="command", required=True)
     w = sub.add_parser("workspace", help="print and plot a hand's fingertip workspace")
@@ -142,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--grid", type=int, help="actuation grid points per axis (default 5, the paper's grid)")
     c.set_defaults(func=_characterize)
     t = sub.add_parser("train", help="train PPO (stable-baselines3) on a DeltaHands env")
-    t.add_argument("--task", default="cube", choices=["cube", "cap", "cloth"], help="the task whose shipped config to use (default cube); ignored with --config")
+    t.add_argument("--task", default="cube", choices=task_names, help="the task whose shipped config to use (default cube); ignored with --config")
     t.add_argument("--config", help="YAML config (default: the shipped config of --task)")
     t.add_argument("--hand", help="override env.hand (preset or TOML path)")
     t.add_argument("--control", help="override env.control (actuators, fingertips, synergy:<name>)")
@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("benchmark", help="run a suite of PPO runs (tasks x action spaces x seeds), resuming where it stopped")
     b.add_argument("suite", help="suite YAML (training/suites/paper.yaml) or a name in training/suites/ (smoke, paper)")
     b.add_argument("--out", help="results directory (default runs/benchmark_<suite name>); finished runs in it are skipped")
-    b.add_argument("--tasks", nargs="+", metavar="TASK", help="run only these tasks of the suite (train task names: cube cap cloth)")
+    b.add_argument("--tasks", nargs="+", metavar="TASK", help=f"run only these tasks of the suite ({' '.join(task_names)})")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-random-actions", action="store_true", help="skip the training-free random-action measure")
     b.add_argument("--no-report", action="store_true", help="do not write the report at the end")

@@ -42,8 +42,16 @@ from .errors import ArgumentError
 
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
-#: Per curve metric (the third column of eval.csv): short name, scale, unit, decimals.
-CURVE_METRICS = {"goal_distance": ("pose error", 1e3, "mm", 1), "turns": ("cap angle", 1.0, "turns", 2)}
+
+def _curve(key):
+    """The registered task whose curve metric (the third column of eval.csv) is `key`:
+    (short name, scale, unit, decimals)."""
+    from . import tasks
+
+    for e in tasks.entries():
+        if e.curve.key == key:
+            return e.curve.name, e.curve.scale, e.curve.unit, e.curve.digits
+    return key or "metric", 1.0, "", None
 GROUP_COLOURS = {"paper-12": "tab:blue", "paper-9": "tab:orange", "paper-5": "tab:green", "synergy": "tab:red"}
 
 
@@ -215,6 +223,9 @@ def collect(results_dir: str) -> dict:
             status = json.load(f)
     cells, missing = [], []
     for entry in suite["tasks"]:
+        from .benchmark import _fill_from_registry
+
+        _fill_from_registry(entry)
         for space in entry["action_spaces"]:
             name = _space_name(space)
             d = os.path.join(results_dir, "runs", entry["task"], slug(name))
@@ -286,7 +297,7 @@ def _pct(v):
 
 
 def _metric_fmt(key):
-    name, scale, unit, digits = CURVE_METRICS.get(key, (key or "metric", 1.0, "", None))
+    name, scale, unit, digits = _curve(key)
 
     def fmt(v):
         return f"{scale * v:.3g}" if digits is None else f"{scale * v:.{digits}f}"
@@ -336,7 +347,7 @@ def markdown(data: dict, stats: list[dict]) -> str:
         "- **final success**: the deterministic policy's success rate on the last evaluation (held-out episodes, `eval.episodes_final` of them).",
         "- **success AUC**: the area under the success curve divided by the run's env steps, the mean success rate over training (0 to 1): how early and how well it learns.",
         "- **env steps to 50% success**: where the success curve first reaches 50% (linear between evaluations); a run that never does counts its whole budget, so a mean with unreached runs is a lower bound (marked ≥).",
-        "- **final task metric**: the task's own measure at the last evaluation (cube: final pose error, position plus 0.05 m/rad of yaw; cap: turns opened).",
+        "- **final task metric**: the task's own measure at the last evaluation (cube: final pose error, position plus 0.05 m/rad of yaw; cap: turns opened; cloth: normalised performance).",
         "- **wall time, env steps/s**: of the training run including its evaluations, on the machine below.",
         "- **random actions reaching a useful contact state** (training-free, in the spirit of the paper's random grasp search): of N sequences of uniformly random absolute actions, each held for a while, from the task's start state, the fraction that ends in the task's useful state; Wilson 95% interval.",
         "",
@@ -423,7 +434,7 @@ def plot_curves(data: dict, out: str) -> list[str]:
         cells = [c for c in data["cells"] if c["task_name"] == task]
         key = cells[0]["runs"][0]["curve_key"]
         name, unit, _ = _metric_fmt(key)
-        scale = CURVE_METRICS.get(key, (None, 1.0, None, None))[1]
+        scale = _curve(key)[1]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
         xs, xunit = _step_unit(max(r["curve_t"].max() for c in cells for r in c["runs"]))
         for i, c in enumerate(cells):

@@ -20,20 +20,14 @@ from importlib import resources
 import numpy as np
 import yaml
 
+from . import tasks
 from .errors import ArgumentError
 
-#: The shipped config of each task (`deltahands train --task NAME`), in the package and in
-#: `training/configs/`.
-TASK_CONFIGS = {"cube": "cube_reposition.yaml", "cap": "cap_twist.yaml", "cloth": "cloth_fold.yaml"}
-DEFAULT_CONFIG = TASK_CONFIGS["cube"]
-
-
 def load_config(path: str | None = None, overrides: dict | None = None, task: str = "cube") -> dict:
-    """A config from `path`, or the shipped config of `task`, with dotted-key overrides."""
+    """A config from `path`, or the shipped config of `task` (a name in
+    `deltahands.tasks`), with dotted-key overrides (`set_dotted`)."""
     if path is None:
-        if task not in TASK_CONFIGS:
-            raise ArgumentError(f"argument `task`: unknown task {task!r}; allowed: {', '.join(TASK_CONFIGS)}")
-        text = resources.files("deltahands.configs").joinpath(TASK_CONFIGS[task]).read_text()
+        text = resources.files("deltahands.configs").joinpath(tasks.get(task).train_config).read_text()
     else:
         if not os.path.exists(path):
             raise ArgumentError(f"argument `config`: no such file {path!r}")
@@ -41,12 +35,17 @@ def load_config(path: str | None = None, overrides: dict | None = None, task: st
             text = f.read()
     cfg = yaml.safe_load(text)
     for key, value in (overrides or {}).items():
-        node = cfg
-        parts = key.split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
+        set_dotted(cfg, key, value)
     return cfg
+
+
+def set_dotted(cfg: dict, key: str, value) -> None:
+    """Set `cfg[a][b][c] = value` for `key` "a.b.c", making the mappings on the way."""
+    node = cfg
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value
 
 
 def _make_env(cfg, seed, num_envs=None):
@@ -55,49 +54,18 @@ def _make_env(cfg, seed, num_envs=None):
     return make_vec_env(cfg["env_id"], num_envs=num_envs or cfg["num_envs"], seed=seed, **cfg.get("env", {}))
 
 
-#: Metres of pose error per radian of yaw error: 0.1 rad counts as 5 mm, as the success
-#: thresholds (5 mm, 0.1 rad) weigh them.
-YAW_WEIGHT = 0.05
-
-
-def _cube_metrics(infos):
-    d = np.array([i["goal_distance"] for i in infos])
-    e = np.array([i["yaw_error"] for i in infos])
-    return {"goal_distance": float(np.mean(d + YAW_WEIGHT * e)), "position_error": float(d.mean()), "yaw_error": float(e.mean())}
-
-
-def _cap_metrics(infos):
-    t = np.array([i["turns"] for i in infos])
-    return {"turns": float(t.mean()), "quarter_turn_rate": float(np.mean(t >= 0.25))}
-
-
-def _cloth_metrics(infos):
-    p = np.array([i["normalized_performance"] for i in infos])
-    return {"normalized_performance": float(p.mean()), "half_fold_rate": float(np.mean(p >= 0.5))}
-
-
-#: Per task (the env id's name): its curve metric (the first key its function returns),
-#: how to plot it (label, scale), and the function of the final infos of the episodes.
-TASK_METRICS = {
-    "CubeReposition-v0": ("final pose error (mm, 0.1 rad = 5 mm)", 1e3, _cube_metrics),
-    "CapTwist-v0": ("final cap angle (turns)", 1.0, _cap_metrics),
-    "ClothFold-v0": ("final normalised performance", 1.0, _cloth_metrics),
-}
-
-
 def task_metrics(env_id: str):
-    name = env_id.split("/")[-1]
-    if name not in TASK_METRICS:
-        raise ArgumentError(f"argument `env_id`: no training metrics for {env_id!r}; allowed: {', '.join(TASK_METRICS)}")
-    return TASK_METRICS[name]
+    """The task of `env_id`: (its curve's axis label, scale, metrics function)."""
+    e = tasks.get(env_id)
+    return e.curve.label, e.curve.scale, e.metrics
 
 
 def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, policy=None, detail=False):
-    """Success rate and the task's metric over `episodes` episodes on held-out seeds: for the
-    cube the mean final pose error (goal position error plus `YAW_WEIGHT` times the yaw error,
-    m), for the cap the mean final angle (turns), for the cloth the mean final normalised
-    performance. With `detail`, also a dict of every metric of
-    the task. `policy(obs) -> actions` replaces the model when given (baselines)."""
+    """Success rate and the task's curve metric over `episodes` episodes on held-out seeds
+    (`deltahands.tasks`: for the cube the mean final pose error, position error plus 0.05 m
+    per rad of yaw error; for the cap the mean final angle in turns; for the cloth the mean
+    final normalised performance). With `detail`, also a dict of every metric of the task.
+    `policy(obs) -> actions` replaces the model when given (baselines)."""
     n = min(episodes, cfg["num_envs"])
     venv = _make_env(cfg, seed, n)
     obs = venv.reset()
@@ -144,18 +112,6 @@ def _plot(curve, path, title, env_id="DeltaHands/CubeReposition-v0"):
     plt.close(fig)
 
 
-def _metric_names(env_id):
-    return {"CubeReposition-v0": ["goal_distance"], "CapTwist-v0": ["turns"], "ClothFold-v0": ["normalized_performance"]}[env_id.split("/")[-1]]
-
-
-def _summary_metrics(env_id, m):
-    if env_id.endswith("CubeReposition-v0"):
-        return {"final_pose_error_m": m["goal_distance"], "final_goal_distance_m": m["position_error"], "final_yaw_error_rad": m["yaw_error"]}
-    if env_id.endswith("ClothFold-v0"):
-        return {"final_normalized_performance": m["normalized_performance"], "half_fold_rate": m["half_fold_rate"]}
-    return {"final_turns": m["turns"], "quarter_turn_rate": m["quarter_turn_rate"]}
-
-
 def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, callback=None) -> dict:
     """Train PPO as `cfg` says into `run_dir` and return the summary. `callback`: an extra
     SB3 callback (or list of them) run after the evaluation callback (the benchmark's
@@ -179,7 +135,7 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, 
     model.set_logger(configure(run_dir, ["csv", "tensorboard"]))
     ev = cfg["eval"]
     curve = []
-    key = _metric_names(cfg["env_id"])[0]
+    key = tasks.get(cfg["env_id"]).curve.key
 
     class Evaluate(BaseCallback):
         def __init__(self):
@@ -216,7 +172,7 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, 
         "hand": env.get("hand"),
         "control": env.get("control"),
         "success_rate": s,
-        **_summary_metrics(cfg["env_id"], metrics),
+        **tasks.get(cfg["env_id"]).summary(metrics),
         "eval_episodes": ev["episodes_final"],
         "timesteps": int(model.num_timesteps),
         "wall_time_s": wall,

@@ -19,9 +19,6 @@ seeds: [0, 1, 2]
 random_actions: {samples: 1024, sequence: 2, hold_steps: 30, seed: 0}
 tasks:
   - task: cube
-    name: CubeReposition
-    env_id: DeltaHands/CubeReposition-v0
-    config: cube_reposition.yaml
     timesteps: 1000000
     set: {eval.every_timesteps: 100000}
     action_spaces:
@@ -30,9 +27,6 @@ tasks:
       - {name: paper-5, hand: paper-5}
       - {name: "synergy:circle", hand: paper-9, control: "synergy:circle", group: synergy}
   - task: cap
-    name: CapTwist
-    env_id: DeltaHands/CapTwist-v0
-    config: cap_twist.yaml
     timesteps: 1000000
     set: {eval.every_timesteps: 100000}
     action_spaces:
@@ -41,9 +35,6 @@ tasks:
       - {name: paper-5, hand: paper-5}
       - {name: "synergy:circle", hand: paper-9, control: "synergy:circle", group: synergy}
   - task: cloth
-    name: ClothFold
-    env_id: DeltaHands/ClothFold-v0
-    config: cloth_fold.yaml
     timesteps: 500000
     set: {eval.every_timesteps: 50000}
     action_spaces:

@@ -9,9 +9,6 @@ seeds: [0, 1]
 random_actions: {samples: 16, sequence: 1, hold_steps: 10, seed: 0}
 tasks:
   - task: cube
-    name: CubeReposition
-    env_id: DeltaHands/CubeReposition-v0
-    config: cube_reposition.yaml
     timesteps: 2048
     set: &tiny
       num_envs: 8
@@ -28,9 +25,6 @@ tasks:
       - {name: paper-5, hand: paper-5}
       - {name: "synergy:circle", hand: paper-9, control: "synergy:circle", group: synergy}
   - task: cap
-    name: CapTwist
-    env_id: DeltaHands/CapTwist-v0
-    config: cap_twist.yaml
     timesteps: 2048
     set:
       <<: *tiny
@@ -41,9 +35,6 @@ tasks:
       - {name: paper-5, hand: paper-5}
       - {name: "synergy:circle", hand: paper-9, control: "synergy:circle", group: synergy}
   - task: cloth
-    name: ClothFold
-    env_id: DeltaHands/ClothFold-v0
-    config: cloth_fold.yaml
     timesteps: 2048
     set:
       <<: *tiny

@@ -17,7 +17,8 @@ pub const PRESETS: [&str; 7] = [
     "six-finger",
 ];
 
-/// Base circle radius of the paper hands: `D_b + 15 mm` (DESIGN.md section 4).
+/// Base circle radius of the paper hands: `D_b + 15 mm`, the layout of the public DeltaHands
+/// code, which reproduces the paper's 124 x 124 mm hand workspace along the finger diagonals.
 pub const PAPER_LAYOUT_RADIUS: f64 = 0.035;
 /// `A_c` of the paper hands.
 pub const PAPER_COUPLING_LINK: f64 = 0.020;

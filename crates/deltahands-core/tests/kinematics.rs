@@ -79,7 +79,8 @@ fn unreachable_points_are_flagged() {
 fn paper_finger_workspace_matches_design_reference() {
     let ws = DeltaGeometry::PAPER.workspace_samples(41);
     let e = deltahands_core::Extents::of(&ws).size() * 1e3;
-    // DESIGN.md section 4: about 54 x 57 x 24 mm; the paper reports 25 mm in z.
+    // The closed-form workspace of D_b = 20, D_e = 6, D_l = 45, s = 20 mm spans about
+    // 54 x 57 x 24 mm; the paper reports 25 mm in z.
     assert!((e.x - 54.0).abs() < 1.5, "x extent {} mm", e.x);
     assert!((e.y - 57.0).abs() < 1.5, "y extent {} mm", e.y);
     assert!(e.z >= 24.0 && e.z <= 25.0, "z extent {} mm", e.z);

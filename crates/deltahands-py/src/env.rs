@@ -1,70 +1,35 @@
 //! The batched task environments. Python validates and converts actions; this layer
 //! copies them in with the GIL held, steps with it released, and copies results out
 //! into fresh arrays (never written again once returned). One Python class serves every
-//! task; the task's own parts (info keys, render and task state) are dispatched here.
+//! task, through the task registry of `deltahands-sim`: nothing here names a task.
 
 use std::sync::Mutex;
 
-use deltahands_sim::batch::{BatchEnv, BatchStep};
-use deltahands_sim::control::{ActionMode, Control};
-use deltahands_sim::scenes::{BOTTLE, CAP};
-use deltahands_sim::tasks::cap::{self, CapConfig, CapEnv};
-use deltahands_sim::tasks::cloth::{self, ClothConfig, ClothEnv};
-use deltahands_sim::tasks::cube::{self, CubeConfig, CubeEnv, Start};
-use deltahands_sim::tasks::{Task, TaskInfo};
+use deltahands_core::Error;
+use deltahands_sim::tasks::registry::{find, AnyBatch, StepColumns, TaskEntry, TASKS};
+use deltahands_sim::tasks::Drawable;
 use deltahands_sim::World;
 use numpy::{PyArrayDyn, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use serde_json::Value as Json;
 
 use crate::arrays::out;
-use crate::errors::{argument, IntoPyResult};
+use crate::errors::{argument, to_py, IntoPyResult};
 use crate::hand::PyHandSpec;
-
-enum AnyBatch {
-    Cube(BatchEnv<CubeEnv>),
-    Cap(BatchEnv<CapEnv>),
-    Cloth(BatchEnv<ClothEnv>),
-}
-
-/// Run `$body` with `$b` bound to the task's batch, whatever the task.
-macro_rules! each {
-    ($any:expr, $b:ident => $body:expr) => {
-        match $any {
-            AnyBatch::Cube($b) => $body,
-            AnyBatch::Cap($b) => $body,
-            AnyBatch::Cloth($b) => $body,
-        }
-    };
-}
+use crate::values::{from_json, from_value, to_json};
 
 #[pyclass(module = "deltahands._native", name = "Batch", frozen)]
 pub struct PyBatch {
-    inner: Mutex<AnyBatch>,
-    layout: Vec<(&'static str, usize, bool)>,
-    flags: &'static [&'static str],
-    values: &'static [&'static str],
+    inner: Mutex<Box<dyn AnyBatch>>,
+    task: &'static TaskEntry,
+    layout: Vec<(String, usize, bool)>,
+    flags: Vec<&'static str>,
+    values: Vec<&'static str>,
     n: usize,
     obs_dim: usize,
     act_dim: usize,
-}
-
-fn info_dict<'py, I: TaskInfo>(py: Python<'py>, infos: &[I]) -> PyResult<Bound<'py, PyDict>> {
-    let n = infos.len();
-    let d = PyDict::new(py);
-    for (k, name) in I::FLAGS.iter().enumerate() {
-        d.set_item(
-            name,
-            out(py, &[n], &[], infos.iter().map(|i| i.flag(k)).collect()),
-        )?;
-    }
-    for (k, name) in I::VALUES.iter().enumerate() {
-        d.set_item(
-            name,
-            out(py, &[n], &[], infos.iter().map(|i| i.value(k)).collect()),
-        )?;
-    }
-    Ok(d)
+    limit: usize,
 }
 
 type StepArrays<'py> = (
@@ -76,23 +41,6 @@ type StepArrays<'py> = (
     Bound<'py, PyDict>,
     Bound<'py, PyDict>,
 );
-
-fn step_arrays<'py, I: TaskInfo>(
-    py: Python<'py>,
-    n: usize,
-    d: usize,
-    s: BatchStep<I>,
-) -> PyResult<StepArrays<'py>> {
-    Ok((
-        out(py, &[n, d], &[], s.obs),
-        out(py, &[n], &[], s.reward),
-        out(py, &[n], &[], s.terminated),
-        out(py, &[n], &[], s.truncated),
-        out(py, &[n, d], &[], s.final_obs),
-        info_dict(py, &s.info)?,
-        info_dict(py, &s.final_info)?,
-    ))
-}
 
 fn pose(p: nalgebra::Isometry3<f64>) -> Vec<f64> {
     let q = p.rotation.quaternion();
@@ -143,6 +91,55 @@ fn body<'py>(
     Ok(d)
 }
 
+fn info_dict<'py>(
+    py: Python<'py>,
+    n: usize,
+    flag_keys: &[&str],
+    value_keys: &[&str],
+    flags: Vec<Vec<bool>>,
+    values: Vec<Vec<f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, col) in flag_keys.iter().zip(flags) {
+        d.set_item(name, out(py, &[n], &[], col))?;
+    }
+    for (name, col) in value_keys.iter().zip(values) {
+        d.set_item(name, out(py, &[n], &[], col))?;
+    }
+    Ok(d)
+}
+
+/// The env arguments and the `task_config` of a constructor as JSON; a value that does
+/// not convert is an argument error or a config error by where it came from.
+fn overrides(
+    arguments: Option<&Bound<'_, PyAny>>,
+    task_config: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(Json, Json)> {
+    let args = match arguments {
+        Some(a) => to_json(a, "").map_err(|(p, m)| argument(&p, m))?,
+        None => Json::Null,
+    };
+    let cfg = match task_config {
+        Some(c) => to_json(c, "").map_err(|(p, m)| {
+            let field = if p.is_empty() {
+                "task_config".into()
+            } else {
+                p
+            };
+            to_py(Error::Config(vec![deltahands_core::Problem::new(field, m)]))
+        })?,
+        None => Json::Null,
+    };
+    Ok((args, cfg))
+}
+
+fn hand_or_default(hand: Option<&PyHandSpec>, t: &TaskEntry) -> PyResult<deltahands_core::Hand> {
+    match hand {
+        Some(h) => Ok(h.hand.clone()),
+        None => deltahands_core::preset_hand(t.default_hand).py(),
+    }
+}
+
 impl PyBatch {
     fn check_index(&self, i: usize) -> PyResult<()> {
         if i >= self.n {
@@ -154,125 +151,125 @@ impl PyBatch {
         Ok(())
     }
 
-    fn wrap<E: Task>(
-        b: BatchEnv<E>,
-        layout: Vec<(&'static str, usize, bool)>,
-        any: fn(BatchEnv<E>) -> AnyBatch,
-    ) -> PyBatch {
-        PyBatch {
-            n: b.num_envs(),
-            obs_dim: b.obs_dim(),
-            act_dim: b.act_dim(),
-            flags: <E::Info as TaskInfo>::FLAGS,
-            values: <E::Info as TaskInfo>::VALUES,
-            inner: Mutex::new(any(b)),
-            layout,
-        }
+    fn step_arrays<'py>(&self, py: Python<'py>, s: StepColumns) -> PyResult<StepArrays<'py>> {
+        let (n, d) = (self.n, self.obs_dim);
+        Ok((
+            out(py, &[n, d], &[], s.obs),
+            out(py, &[n], &[], s.reward),
+            out(py, &[n], &[], s.terminated),
+            out(py, &[n], &[], s.truncated),
+            out(py, &[n, d], &[], s.final_obs),
+            info_dict(py, n, &self.flags, &self.values, s.flags, s.values)?,
+            info_dict(
+                py,
+                n,
+                &self.flags,
+                &self.values,
+                s.final_flags,
+                s.final_values,
+            )?,
+        ))
     }
 }
 
-fn parse_common(control: &str, action_mode: &str) -> PyResult<(Control, ActionMode)> {
-    Ok((
-        Control::parse(control).py()?,
-        ActionMode::parse(action_mode).py()?,
-    ))
-}
-
-/// The cube task's batch (`DeltaHands/CubeReposition-v0`).
+/// A batch of `num_envs` worlds of task `task` (short name or Gymnasium id) on
+/// `num_threads` threads. `arguments`: env arguments (top-level config fields);
+/// `task_config`: a partial config merged into the task's defaults.
 #[pyfunction]
-#[pyo3(signature = (hand, num_envs, num_threads, control="actuators", action_mode="absolute", wrist=false, privileged=true, start="hand", max_episode_steps=100))]
-#[allow(clippy::too_many_arguments)]
-fn cube_batch(
+#[pyo3(signature = (task, hand, num_envs, num_threads, arguments=None, task_config=None))]
+fn make_batch(
+    py: Python<'_>,
+    task: &str,
     hand: &PyHandSpec,
     num_envs: usize,
     num_threads: usize,
-    control: &str,
-    action_mode: &str,
-    wrist: bool,
-    privileged: bool,
-    start: &str,
-    max_episode_steps: usize,
+    arguments: Option<&Bound<'_, PyAny>>,
+    task_config: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyBatch> {
-    let mut cfg = CubeConfig::new(hand.hand.clone());
-    (cfg.control, cfg.action_mode) = parse_common(control, action_mode)?;
-    cfg.wrist = wrist;
-    cfg.privileged = privileged;
-    cfg.start = match start {
-        "hand" => Start::Hand,
-        "table" => Start::Table,
-        _ => {
-            return Err(argument(
-                "start",
-                format!("unknown start `{start}`; allowed: hand, table"),
-            ))
-        }
-    };
-    cfg.max_episode_steps = max_episode_steps;
-    let layout = cube::observation_layout(&cfg);
-    let b = BatchEnv::<CubeEnv>::new(cfg, num_envs, num_threads).py()?;
-    Ok(PyBatch::wrap(b, layout, AnyBatch::Cube))
+    let t = find(task).py()?;
+    let (args, cfg) = overrides(arguments, task_config)?;
+    let h = hand.hand.clone();
+    let b = py
+        .detach(|| (t.build)(h, num_envs, num_threads, &args, &cfg))
+        .py()?;
+    let (flags, values) = b.info_keys();
+    Ok(PyBatch {
+        task: t,
+        layout: b
+            .layout()
+            .iter()
+            .map(|t| (t.name.to_string(), t.size, t.privileged))
+            .collect(),
+        n: b.num_envs(),
+        obs_dim: b.obs_dim(),
+        act_dim: b.act_dim(),
+        limit: b.time_limit(),
+        flags,
+        values,
+        inner: Mutex::new(b),
+    })
 }
 
-/// The cap task's batch (`DeltaHands/CapTwist-v0`).
+/// The registered tasks: a list of dicts with `name`, `id` and `default_hand`.
 #[pyfunction]
-#[pyo3(signature = (hand, num_envs, num_threads, control="actuators", action_mode="absolute", wrist=false, privileged=true, target_turns=0.5, remove=false, free_bottle=false, max_episode_steps=None))]
-#[allow(clippy::too_many_arguments)]
-fn cap_batch(
-    hand: &PyHandSpec,
-    num_envs: usize,
-    num_threads: usize,
-    control: &str,
-    action_mode: &str,
-    wrist: bool,
-    privileged: bool,
-    target_turns: f64,
-    remove: bool,
-    free_bottle: bool,
-    max_episode_steps: Option<usize>,
-) -> PyResult<PyBatch> {
-    let mut cfg = CapConfig::new(hand.hand.clone());
-    (cfg.control, cfg.action_mode) = parse_common(control, action_mode)?;
-    cfg.wrist = wrist;
-    cfg.privileged = privileged;
-    cfg.target_turns = target_turns;
-    cfg.remove = remove;
-    cfg.cap.free_bottle = free_bottle;
-    cfg.max_episode_steps = max_episode_steps;
-    let layout = cap::observation_layout(&cfg);
-    let b = BatchEnv::<CapEnv>::new(cfg, num_envs, num_threads).py()?;
-    Ok(PyBatch::wrap(b, layout, AnyBatch::Cap))
+fn tasks<'py>(py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    TASKS
+        .iter()
+        .map(|t| {
+            let d = PyDict::new(py);
+            d.set_item("name", t.name)?;
+            d.set_item("id", t.id)?;
+            d.set_item("default_hand", t.default_hand)?;
+            Ok(d)
+        })
+        .collect()
 }
 
-/// The cloth task's batch (`DeltaHands/ClothFold-v0`).
+/// The default config of a task, flat, as a dict.
 #[pyfunction]
-#[pyo3(signature = (hand, num_envs, num_threads, control="actuators", action_mode="absolute", wrist_yaw=false, privileged=true, folds=1, particle_grid=0, max_episode_steps=None))]
-#[allow(clippy::too_many_arguments)]
-fn cloth_batch(
-    hand: &PyHandSpec,
-    num_envs: usize,
-    num_threads: usize,
-    control: &str,
-    action_mode: &str,
-    wrist_yaw: bool,
-    privileged: bool,
-    folds: usize,
-    particle_grid: usize,
-    max_episode_steps: Option<usize>,
-) -> PyResult<PyBatch> {
-    let mut cfg = ClothConfig::new(hand.hand.clone());
-    (cfg.control, cfg.action_mode) = parse_common(control, action_mode)?;
-    cfg.wrist_yaw = wrist_yaw;
-    cfg.privileged = privileged;
-    cfg.folds = folds;
-    cfg.particle_grid = particle_grid;
-    cfg.max_episode_steps = max_episode_steps;
-    let layout = cloth::observation_layout(&cfg);
-    let b = BatchEnv::<ClothEnv>::new(cfg, num_envs, num_threads).py()?;
-    Ok(PyBatch::wrap(b, layout, AnyBatch::Cloth))
+fn default_config<'py>(py: Python<'py>, task: &str) -> PyResult<Bound<'py, PyAny>> {
+    let t = find(task).py()?;
+    from_json(py, &(t.default_config)())
+}
+
+/// The validated config of a task for `hand` (default: the task's) with `arguments` and
+/// `task_config` overrides, flat, as a dict.
+#[pyfunction]
+#[pyo3(signature = (task, hand=None, arguments=None, task_config=None))]
+fn resolve_config<'py>(
+    py: Python<'py>,
+    task: &str,
+    hand: Option<&PyHandSpec>,
+    arguments: Option<&Bound<'_, PyAny>>,
+    task_config: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let t = find(task).py()?;
+    let (args, cfg) = overrides(arguments, task_config)?;
+    let v = (t.resolve)(hand_or_default(hand, t)?, &args, &cfg).py()?;
+    from_json(py, &v)
+}
+
+/// The time limit in env steps of a task's config (overrides as for `make_batch`).
+#[pyfunction]
+#[pyo3(signature = (task, hand=None, arguments=None, task_config=None))]
+fn time_limit(
+    task: &str,
+    hand: Option<&PyHandSpec>,
+    arguments: Option<&Bound<'_, PyAny>>,
+    task_config: Option<&Bound<'_, PyAny>>,
+) -> PyResult<usize> {
+    let t = find(task).py()?;
+    let (args, cfg) = overrides(arguments, task_config)?;
+    (t.time_limit)(hand_or_default(hand, t)?, &args, &cfg).py()
 }
 
 #[pymethods]
 impl PyBatch {
+    /// The task's short name.
+    #[getter]
+    fn task(&self) -> &'static str {
+        self.task.name
+    }
     #[getter]
     fn num_envs(&self) -> usize {
         self.n
@@ -288,24 +285,23 @@ impl PyBatch {
     /// Observation terms in order: (name, size, privileged).
     #[getter]
     fn observation_layout(&self) -> Vec<(String, usize, bool)> {
-        self.layout
-            .iter()
-            .map(|(n, s, p)| (n.to_string(), *s, *p))
-            .collect()
+        self.layout.clone()
     }
     /// The info keys of a step, flags first.
     #[getter]
     fn info_keys(&self) -> Vec<&'static str> {
-        self.flags.iter().chain(self.values).copied().collect()
+        self.flags.iter().chain(&self.values).copied().collect()
     }
     /// Time limit of an episode in env steps.
     #[getter]
     fn max_episode_steps(&self) -> usize {
-        match &*self.inner.lock().expect("env lock") {
-            AnyBatch::Cube(b) => b.env(0).config().max_episode_steps,
-            AnyBatch::Cap(b) => b.env(0).config().time_limit(),
-            AnyBatch::Cloth(b) => b.env(0).config().time_limit(),
-        }
+        self.limit
+    }
+    /// The resolved task config, flat, as a dict.
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = self.inner.lock().expect("env lock").config();
+        from_json(py, &v)
     }
 
     #[pyo3(signature = (seed=None))]
@@ -314,8 +310,7 @@ impl PyBatch {
         py: Python<'py>,
         seed: Option<u64>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
-        let obs =
-            py.detach(|| each!(&mut *self.inner.lock().expect("env lock"), b => b.reset(seed)));
+        let obs = py.detach(|| self.inner.lock().expect("env lock").reset(seed));
         Ok(out(py, &[self.n, self.obs_dim], &[], obs))
     }
 
@@ -340,83 +335,16 @@ impl PyBatch {
             .as_slice()
             .map_err(|_| argument("actions", "must be C-contiguous"))?
             .to_vec();
-        let (n, d) = (self.n, self.obs_dim);
-        enum Out {
-            Cube(BatchStep<cube::StepInfo>),
-            Cap(BatchStep<cap::CapInfo>),
-            Cloth(BatchStep<cloth::ClothInfo>),
-        }
-        let s = py.detach(|| match &mut *self.inner.lock().expect("env lock") {
-            AnyBatch::Cube(b) => Out::Cube(b.step(&a)),
-            AnyBatch::Cap(b) => Out::Cap(b.step(&a)),
-            AnyBatch::Cloth(b) => Out::Cloth(b.step(&a)),
-        });
-        match s {
-            Out::Cube(s) => step_arrays(py, n, d, s),
-            Out::Cap(s) => step_arrays(py, n, d, s),
-            Out::Cloth(s) => step_arrays(py, n, d, s),
-        }
+        let s = py.detach(|| self.inner.lock().expect("env lock").step(&a));
+        self.step_arrays(py, s)
     }
 
-    /// Task state of env i for scripted policies, a dict. Cube: `goal` (m), `goal_yaw`
-    /// (rad), `cube_half` (m), `palm` (m). Cap: `turns`, `lift` (m), `cap_radius` (m),
-    /// `phase` (engaged, released, free), `static_torque` (N m), `palm` (m). Cloth:
-    /// `grasp_points` (2, 3) (m), `side` (m), `normalized_performance`, `held` (per tip),
-    /// `pinched`, `palm` (m), `palm_home` (m).
+    /// Task state of env i for scripted policies, a dict (see the task's docstring).
     fn task_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         self.check_index(i)?;
         let d = PyDict::new(py);
-        match &*self.inner.lock().expect("env lock") {
-            AnyBatch::Cube(b) => {
-                let e = b.env(i);
-                let (g, y) = e.goal();
-                d.set_item("goal", g.as_slice().to_vec())?;
-                d.set_item("goal_yaw", y)?;
-                d.set_item("cube_half", e.cube_half())?;
-                d.set_item(
-                    "palm",
-                    e.world().palm_pose().translation.vector.as_slice().to_vec(),
-                )?;
-            }
-            AnyBatch::Cap(b) => {
-                let e = b.env(i);
-                let w = e.world();
-                let t = w.thread().expect("thread");
-                d.set_item("turns", t.angle / std::f64::consts::TAU)?;
-                d.set_item("lift", w.thread_lift())?;
-                d.set_item("cap_radius", e.config().cap.radius)?;
-                d.set_item("phase", format!("{:?}", t.phase).to_lowercase())?;
-                d.set_item("static_torque", t.spec.static_torque)?;
-                d.set_item("palm", w.palm_pose().translation.vector.as_slice().to_vec())?;
-            }
-            AnyBatch::Cloth(b) => {
-                let e = b.env(i);
-                let w = e.world();
-                let c = e.cloth();
-                let g: Vec<Vec<f64>> = e
-                    .grasp_points()
-                    .iter()
-                    .map(|p| p.as_slice().to_vec())
-                    .collect();
-                d.set_item("grasp_points", g)?;
-                d.set_item("side", c.spec.side)?;
-                d.set_item("normalized_performance", e.normalized_performance())?;
-                let mut held = vec![0usize; w.hand().num_fingers()];
-                for a in c.attachments() {
-                    held[a.tip] += 1;
-                }
-                d.set_item("held", held)?;
-                d.set_item("pinched", c.pinched_by_pair())?;
-                d.set_item("palm", w.palm_pose().translation.vector.as_slice().to_vec())?;
-                d.set_item(
-                    "palm_home",
-                    cloth::palm_home(e.config())
-                        .translation
-                        .vector
-                        .as_slice()
-                        .to_vec(),
-                )?;
-            }
+        for (k, v) in self.inner.lock().expect("env lock").task_state(i) {
+            d.set_item(k, from_value(py, &v)?)?;
         }
         Ok(d)
     }
@@ -424,109 +352,61 @@ impl PyBatch {
     /// What a renderer needs of env i, world frame, SI units: a dict with `palm` (position,
     /// quaternion w x y z), `palm_half` (m), `legs` (N, 3, 2, 3) carriage and platform
     /// points, `tips` (N, 3), `tip_radius`, and `bodies`, a list of drawable bodies (dicts
-    /// with `kind` box or cylinder, `pose`, `size`, `colour`, `wire`), and for the cloth
-    /// `cloth`, its particle positions (n, n, 3).
+    /// with `kind` box or cylinder, `pose`, `size`, `colour`, `wire`), plus the task's
+    /// point sets by name (the cloth's particles under `cloth`, (n, n, 3)).
     fn render_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         self.check_index(i)?;
         let g = self.inner.lock().expect("env lock");
-        let w = each!(&*g, b => b.env(i).world());
-        let d = hand_state(py, w)?;
+        let view = g.render(i);
+        let d = hand_state(py, view.world)?;
         let mut bodies = Vec::new();
-        match &*g {
-            AnyBatch::Cube(b) => {
-                let e = b.env(i);
-                let h = e.cube_half();
-                bodies.push(body(
-                    py,
-                    "box",
-                    w.object_pose(0),
-                    vec![h; 3],
-                    [200, 60, 50],
-                    false,
-                )?);
-                let (gp, gy) = e.goal();
-                let goal = nalgebra::Isometry3::from_parts(
-                    nalgebra::Translation3::from(gp),
-                    nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, gy),
-                );
-                bodies.push(body(py, "box", goal, vec![h; 3], [20, 170, 60], true)?);
-            }
-            AnyBatch::Cap(b) => {
-                let c = b.env(i).config().cap;
-                let bp = w.object_pose(BOTTLE);
-                let hb = 0.5 * c.bottle_height;
-                bodies.push(body(
+        for b in view.bodies {
+            match b {
+                Drawable::Box {
+                    pose,
+                    half,
+                    colour,
+                    wire,
+                } => bodies.push(body(py, "box", pose, half.to_vec(), colour, wire)?),
+                Drawable::Cylinder {
+                    pose,
+                    radius,
+                    half_height,
+                    colour,
+                    wire,
+                } => bodies.push(body(
                     py,
                     "cylinder",
-                    bp,
-                    vec![c.bottle_radius, hb],
-                    [70, 130, 190],
-                    false,
-                )?);
-                let neck = bp * nalgebra::Translation3::new(0.0, 0.0, hb + 0.5 * c.neck_height);
-                bodies.push(body(
-                    py,
-                    "cylinder",
-                    neck,
-                    vec![c.neck_radius, 0.5 * c.neck_height],
-                    [70, 130, 190],
-                    false,
-                )?);
-                bodies.push(body(
-                    py,
-                    "cylinder",
-                    w.object_pose(CAP),
-                    vec![c.radius, 0.5 * c.height],
-                    [200, 60, 50],
-                    false,
-                )?);
-            }
-            AnyBatch::Cloth(b) => {
-                let c = b.env(i).cloth();
-                let n = c.spec.n;
-                let x: Vec<f64> = c
-                    .positions()
-                    .iter()
-                    .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])
-                    .collect();
-                d.set_item("cloth", out(py, &[n, n, 3], &[], x))?;
+                    pose,
+                    vec![radius, half_height],
+                    colour,
+                    wire,
+                )?),
+                Drawable::Points { key, shape, points } => {
+                    d.set_item(key, out(py, &shape, &[], points))?
+                }
             }
         }
         d.set_item("bodies", bodies)?;
         Ok(d)
     }
 
+    /// Env 0's observation with each term's values set to its position in
+    /// `observation_layout` plus 1, as its writer names it (a check of the layout).
+    fn marker_observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f32>> {
+        let obs = self.inner.lock().expect("env lock").marker_observation();
+        out(py, &[self.obs_dim], &[], obs)
+    }
+
     /// Make env i's next step fail (tests of physics-error handling).
     fn inject_fault(&self, i: usize) -> PyResult<()> {
         self.check_index(i)?;
-        each!(&mut *self.inner.lock().expect("env lock"), b => b.env_mut(i).inject_fault());
+        self.inner.lock().expect("env lock").inject_fault(i);
         Ok(())
     }
 }
 
-/// The cap task's default time limit in env steps for a level (1.5 times what the
-/// scripted gait needs).
-#[pyfunction]
-#[pyo3(signature = (target_turns=0.5, remove=false))]
-fn cap_time_limit(target_turns: f64, remove: bool) -> usize {
-    let mut cfg = CapConfig::new(deltahands_core::preset_hand("paper-9").expect("preset"));
-    cfg.target_turns = target_turns;
-    cfg.remove = remove;
-    cfg.time_limit()
-}
-
-/// The cloth task's default time limit in env steps for a level (1.5 times what the
-/// scripted fold needs per fold).
-#[pyfunction]
-#[pyo3(signature = (folds=1))]
-fn cloth_time_limit(folds: usize) -> usize {
-    let mut cfg = ClothConfig::new(deltahands_core::preset_hand("paper-9").expect("preset"));
-    cfg.folds = folds;
-    cfg.time_limit()
-}
-
-/// Physics-only ceiling of a task's schedule in env steps/s (see `deltahands.bench`);
-/// `task` is `cube`, `cap` or `cloth`.
+/// Physics-only ceiling of a task's schedule in env steps/s (see `deltahands.throughput`).
 #[pyfunction]
 #[pyo3(signature = (hand, num_worlds, num_threads, control_steps=200, task="cube"))]
 fn physics_ceiling(
@@ -537,24 +417,13 @@ fn physics_ceiling(
     control_steps: usize,
     task: &str,
 ) -> PyResult<f64> {
-    use deltahands_sim::batch::CeilingScene;
-    let scene = match task {
-        "cube" => CeilingScene::Cube,
-        "cap" => CeilingScene::Cap,
-        "cloth" => CeilingScene::Cloth,
-        _ => {
-            return Err(argument(
-                "task",
-                format!("unknown task `{task}`; allowed: cube, cap, cloth"),
-            ))
-        }
-    };
+    let t = find(task).py()?;
     let h = hand.hand.clone();
     let steps = (0.05 / deltahands_sim::Schedule::DEFAULT.dt).round() as usize;
     py.detach(|| {
         deltahands_sim::batch::physics_ceiling(
             h,
-            scene,
+            t.ceiling_world,
             num_worlds,
             num_threads,
             steps,
@@ -565,7 +434,8 @@ fn physics_ceiling(
 }
 
 /// Seconds per cloth substep of one default 20 x 20 cloth under resting fingertips, on one
-/// thread: the cloth scene's physics with its cloth minus without (see `deltahands.bench`).
+/// thread: the cloth scene's physics with its cloth minus without (see
+/// `deltahands.throughput`).
 #[pyfunction]
 #[pyo3(signature = (hand, num_worlds=16, control_steps=100))]
 fn cloth_substep_cost(
@@ -583,13 +453,13 @@ fn cloth_substep_cost(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(cloth_substep_cost, m)?)?;
     m.add_class::<PyBatch>()?;
-    m.add_function(wrap_pyfunction!(cube_batch, m)?)?;
-    m.add_function(wrap_pyfunction!(cap_batch, m)?)?;
-    m.add_function(wrap_pyfunction!(cap_time_limit, m)?)?;
-    m.add_function(wrap_pyfunction!(cloth_batch, m)?)?;
-    m.add_function(wrap_pyfunction!(cloth_time_limit, m)?)?;
+    m.add_function(wrap_pyfunction!(make_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(tasks, m)?)?;
+    m.add_function(wrap_pyfunction!(default_config, m)?)?;
+    m.add_function(wrap_pyfunction!(resolve_config, m)?)?;
+    m.add_function(wrap_pyfunction!(time_limit, m)?)?;
     m.add_function(wrap_pyfunction!(physics_ceiling, m)?)?;
+    m.add_function(wrap_pyfunction!(cloth_substep_cost, m)?)?;
     Ok(())
 }

@@ -7,6 +7,7 @@ mod errors;
 mod experiments;
 mod hand;
 mod kinematics;
+mod values;
 
 use pyo3::prelude::*;
 

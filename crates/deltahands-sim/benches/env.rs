@@ -5,19 +5,19 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use deltahands_core::preset_hand;
 use deltahands_sim::batch::BatchEnv;
-use deltahands_sim::tasks::cap::{CapConfig, CapEnv};
-use deltahands_sim::tasks::cube::{CubeConfig, CubeEnv};
-use deltahands_sim::tasks::Task;
+use deltahands_sim::tasks::cap::{CapConfig, CapTask};
+use deltahands_sim::tasks::cube::{CubeConfig, CubeTask};
+use deltahands_sim::tasks::{Task, TaskConfig};
 use rand::{Rng, SeedableRng};
 
-fn bench_task<E: Task>(c: &mut Criterion, name: &str, cfg: impl Fn() -> E::Config) {
+fn bench_task<T: Task>(c: &mut Criterion, name: &str, cfg: impl Fn() -> TaskConfig<T::Params>) {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
     let mut g = c.benchmark_group(name);
     g.sample_size(20);
     for &(n, threads) in &[(1usize, 1usize), (64, 1), (64, cores)] {
-        let mut b = BatchEnv::<E>::new(cfg(), n, threads).unwrap();
+        let mut b = BatchEnv::<T>::new(cfg(), n, threads).unwrap();
         b.reset(Some(0));
         let mut rng = rand_pcg::Pcg64::seed_from_u64(0);
         let actions: Vec<Vec<f32>> = (0..64)
@@ -40,10 +40,10 @@ fn bench_task<E: Task>(c: &mut Criterion, name: &str, cfg: impl Fn() -> E::Confi
 }
 
 fn env(c: &mut Criterion) {
-    bench_task::<CubeEnv>(c, "cube_env", || {
+    bench_task::<CubeTask>(c, "cube_env", || {
         CubeConfig::new(preset_hand("paper-9").unwrap())
     });
-    bench_task::<CapEnv>(c, "cap_env", || {
+    bench_task::<CapTask>(c, "cap_env", || {
         CapConfig::new(preset_hand("paper-9").unwrap())
     });
 }

@@ -7,10 +7,11 @@
 
 use std::sync::Arc;
 
-use deltahands_core::{Error, Result};
+use deltahands_core::{Error, Hand, Result};
 use rayon::prelude::*;
 
-use crate::tasks::{StepOut, Task};
+use crate::tasks::{StepOut, Task, TaskConfig, TaskEnv};
+use crate::World;
 
 /// Results of one batched step; flat, row-major per env.
 #[derive(Debug, Clone, Default)]
@@ -19,31 +20,32 @@ pub struct BatchStep<I> {
     pub reward: Vec<f32>,
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
-    pub info: Vec<I>,
+    /// Each live env's step outcome (default for the envs whose episode ended).
+    pub info: Vec<StepOut<I>>,
     /// Terminal observation of each env whose episode ended this step (zeros elsewhere).
     pub final_obs: Vec<f32>,
-    /// Info of the terminal step of each env whose episode ended (default elsewhere).
-    pub final_info: Vec<I>,
+    /// Outcome of the terminal step of each env whose episode ended (default elsewhere).
+    pub final_info: Vec<StepOut<I>>,
 }
 
 /// One env with the buffers its step writes into, so that parallel steps share nothing.
-struct Slot<E: Task> {
-    env: E,
+struct Slot<T: Task> {
+    env: TaskEnv<T>,
     obs: Vec<f32>,
     fin: Vec<f32>,
-    out: StepOut<E::Info>,
+    out: StepOut<T::Info>,
 }
 
-pub struct BatchEnv<E: Task> {
-    slots: Vec<Slot<E>>,
+pub struct BatchEnv<T: Task> {
+    slots: Vec<Slot<T>>,
     threads: usize,
     pool: Option<(u32, rayon::ThreadPool)>,
     obs_dim: usize,
     act_dim: usize,
 }
 
-impl<E: Task> BatchEnv<E> {
-    pub fn new(cfg: E::Config, num_envs: usize, threads: usize) -> Result<BatchEnv<E>> {
+impl<T: Task> BatchEnv<T> {
+    pub fn new(cfg: TaskConfig<T::Params>, num_envs: usize, threads: usize) -> Result<BatchEnv<T>> {
         if num_envs == 0 {
             return Err(Error::argument("num_envs", "must be >= 1, got 0"));
         }
@@ -52,7 +54,7 @@ impl<E: Task> BatchEnv<E> {
         }
         let cfg = Arc::new(cfg);
         let envs = (0..num_envs)
-            .map(|_| E::new(cfg.clone()))
+            .map(|_| TaskEnv::<T>::new(cfg.clone()))
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
         let act_dim = envs[0].action_dim();
@@ -83,19 +85,16 @@ impl<E: Task> BatchEnv<E> {
     pub fn act_dim(&self) -> usize {
         self.act_dim
     }
-    pub fn threads(&self) -> usize {
-        self.threads
-    }
-    pub fn env(&self, i: usize) -> &E {
+    pub fn env(&self, i: usize) -> &TaskEnv<T> {
         &self.slots[i].env
     }
-    pub fn env_mut(&mut self, i: usize) -> &mut E {
+    pub fn env_mut(&mut self, i: usize) -> &mut TaskEnv<T> {
         &mut self.slots[i].env
     }
 
     fn run<F>(&mut self, f: F)
     where
-        F: Fn(usize, &mut Slot<E>) + Sync + Send,
+        F: Fn(usize, &mut Slot<T>) + Sync + Send,
     {
         if self.threads == 1 || self.slots.len() == 1 {
             for (i, s) in self.slots.iter_mut().enumerate() {
@@ -135,7 +134,7 @@ impl<E: Task> BatchEnv<E> {
 
     /// Step every env with its row of `actions` (validated by the caller), resetting the
     /// envs whose episode ended in the same step.
-    pub fn step(&mut self, actions: &[f32]) -> BatchStep<E::Info> {
+    pub fn step(&mut self, actions: &[f32]) -> BatchStep<T::Info> {
         let n = self.slots.len();
         let (d, a) = (self.obs_dim, self.act_dim);
         self.run(|i, s| {
@@ -152,7 +151,7 @@ impl<E: Task> BatchEnv<E> {
             truncated: Vec::with_capacity(n),
             info: Vec::with_capacity(n),
             final_obs: vec![0.0; n * d],
-            final_info: vec![E::Info::default(); n],
+            final_info: vec![StepOut::default(); n],
         };
         for (i, s) in self.slots.iter().enumerate() {
             let out = s.out;
@@ -162,93 +161,36 @@ impl<E: Task> BatchEnv<E> {
             b.truncated.push(out.truncated);
             if out.terminated || out.truncated {
                 b.final_obs[i * d..(i + 1) * d].copy_from_slice(&s.fin);
-                b.final_info[i] = out.info;
-                b.info.push(E::Info::default());
+                b.final_info[i] = out;
+                b.info.push(StepOut::default());
             } else {
-                b.info.push(out.info);
+                b.info.push(out);
             }
         }
         b
     }
 }
 
-/// The scenes whose physics-only ceiling can be measured.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CeilingScene {
-    /// The hand pinching a cube lifted off the table (as the `cube` criterion bench).
-    Cube,
-    /// The hand pinching the cap on its thread (the cap task's grasp).
-    Cap,
-    /// The default cloth flat on the table, the four fingertips pressing on it (the cloth
-    /// task before a pinch).
-    Cloth,
-}
-
-/// One world of `scene` in its held state, ready to be stepped.
-pub fn ceiling_world(hand: &deltahands_core::Hand, scene: CeilingScene) -> Result<crate::World> {
-    use crate::scenes::{cube_world, pinch_and_lift, CubeSpec};
-    Ok(match scene {
-        CeilingScene::Cube => {
-            let mut w = cube_world(hand.clone(), CubeSpec::default(), Default::default())?;
-            pinch_and_lift(&mut w, CubeSpec::default(), 0.01);
-            w
-        }
-        CeilingScene::Cap => {
-            use crate::grasp::{actuators_for_tips, grasp_height, palm_down_at, ring};
-            use crate::scenes::{cap_on_bottle, CapSpec, SQUEEZE};
-            use crate::thread::ThreadSpec;
-            let cap = CapSpec::default();
-            let scene = cap_on_bottle(cap, ThreadSpec::new(0, 1, [0.0; 3], [0.0; 3]));
-            let mut w = crate::World::new(hand.clone(), &scene, Default::default())?;
-            w.place_palm(palm_down_at(hand, [0.0, 0.0], cap.cap_centre_z()));
-            let r = hand.spec().tip.radius;
-            let z = grasp_height(hand);
-            let pinch = actuators_for_tips(hand, &ring(hand, cap.radius + r - SQUEEZE, z));
-            w.set_actuator_targets(&pinch);
-            w.steps((0.8 / w.params().schedule.dt) as usize);
-            w
-        }
-        CeilingScene::Cloth => {
-            use crate::cloth::{Cloth, ClothSpec};
-            use crate::grasp::{actuators_for_tips, grasp_height, palm_down_at, ring};
-            let scene = crate::scene::SceneSpec {
-                table: Some(Default::default()),
-                objects: Vec::new(),
-                thread: None,
-            };
-            let mut w = crate::World::new(hand.clone(), &scene, Default::default())?;
-            let r = hand.spec().tip.radius;
-            w.place_palm(palm_down_at(hand, [0.0, 0.0], r - 0.0003));
-            let spec = ClothSpec::default();
-            let centre = nalgebra::Vector3::new(0.0, 0.0, 0.5 * spec.thickness);
-            w.set_cloth(Some(Cloth::new(spec, centre, 0.0)));
-            let z = grasp_height(hand);
-            w.place_actuators(&actuators_for_tips(hand, &ring(hand, 0.035, z)));
-            w.steps((0.5 / w.params().schedule.dt) as usize);
-            w
-        }
-    })
-}
-
-/// The cloth's share of the cloth scene's physics: the [`physics_ceiling`] of
-/// [`CeilingScene::Cloth`] with and without its cloth, as seconds per cloth substep on one
+/// The cloth's share of the cloth scene's physics: the [`physics_ceiling`] of the cloth
+/// task's ceiling world with and without its cloth, as seconds per cloth substep on one
 /// thread (the difference of the two, per world and substep).
 pub fn cloth_substep_cost(
-    hand: deltahands_core::Hand,
+    hand: Hand,
     num_worlds: usize,
     steps_per_control: usize,
     control_steps: usize,
 ) -> Result<f64> {
+    use crate::tasks::cloth::ClothTask;
     let mut with = (0..num_worlds)
-        .map(|_| ceiling_world(&hand, CeilingScene::Cloth))
+        .map(|_| ClothTask::ceiling_world(&hand))
         .collect::<Result<Vec<_>>>()?;
     let mut without = (0..num_worlds)
-        .map(|_| ceiling_world(&hand, CeilingScene::Cloth))
+        .map(|_| ClothTask::ceiling_world(&hand))
         .collect::<Result<Vec<_>>>()?;
     for w in &mut without {
         w.set_cloth(None);
     }
-    let time = |worlds: &mut Vec<crate::World>| {
+    let time = |worlds: &mut Vec<World>| {
         let t = std::time::Instant::now();
         for _ in 0..control_steps {
             worlds.iter_mut().for_each(|w| w.steps(steps_per_control));
@@ -262,19 +204,20 @@ pub fn cloth_substep_cost(
     Ok((t_with - t_without).max(0.0) / (num_worlds as f64 * substeps.max(1) as f64))
 }
 
-/// Physics-only ceiling of a task's schedule: `num_worlds` worlds of `scene` in their
-/// held state stepped `control_steps` times `steps_per_control` physics steps on
-/// `threads` threads, with no task logic. Returns equivalent env steps per second.
+/// Physics-only ceiling of a task's schedule: `num_worlds` worlds built by `world` (a
+/// task's [`Task::ceiling_world`]: the held situation) stepped `control_steps` times
+/// `steps_per_control` physics steps on `threads` threads, with no task logic. Returns
+/// equivalent env steps per second.
 pub fn physics_ceiling(
-    hand: deltahands_core::Hand,
-    scene: CeilingScene,
+    hand: Hand,
+    world: fn(&Hand) -> Result<World>,
     num_worlds: usize,
     threads: usize,
     steps_per_control: usize,
     control_steps: usize,
 ) -> Result<f64> {
     let mut worlds = (0..num_worlds)
-        .map(|_| ceiling_world(&hand, scene))
+        .map(|_| world(&hand))
         .collect::<Result<Vec<_>>>()?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))

@@ -36,26 +36,36 @@
 //!   surface can attach.
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
 type V = Vector3<f32>;
 
-/// The cloth's parameters; every field has its unit.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The cloth's parameters; every field has its unit. In the cloth task's config the side,
+/// stretch and bending compliances, density and frictions are drawn per episode from
+/// their ranges, so those fields are not part of its serde form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ClothSpec {
     /// Side of the square, m.
+    #[serde(skip)]
     pub side: f64,
     /// Particles per side.
     pub n: usize,
     /// Areal density, kg/m^2 (cotton about 0.15 to 0.3).
+    #[serde(skip)]
     pub areal_density: f64,
     /// XPBD compliance of the stretch, shear and bending constraints, m/N.
+    #[serde(skip)]
     pub stretch_compliance: f64,
     pub shear_compliance: f64,
+    #[serde(skip)]
     pub bend_compliance: f64,
     /// Thickness (twice a particle's collision radius), m.
     pub thickness: f64,
     /// Friction with the table and with the fingertips: static and kinetic.
+    #[serde(skip)]
     pub table_friction: [f64; 2],
+    #[serde(skip)]
     pub tip_friction: [f64; 2],
     /// Velocity damping, 1/s.
     pub damping: f64,

@@ -4,9 +4,12 @@
 
 use deltahands_core::{Error, Hand, Result, Synergy, Workspace};
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
-/// What the hand part of an action commands.
-#[derive(Debug, Clone, PartialEq)]
+/// What the hand part of an action commands; in configs its name (`actuators`,
+/// `fingertips` or `synergy:<name>`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub enum Control {
     /// The m actuators: -1 is retracted, +1 full stroke.
     Actuators,
@@ -37,10 +40,31 @@ impl Control {
     }
 }
 
+impl TryFrom<String> for Control {
+    type Error = String;
+    fn try_from(s: String) -> std::result::Result<Self, String> {
+        Control::parse(&s).map_err(|e| match e {
+            Error::Argument { message, .. } => message,
+            other => other.to_string(),
+        })
+    }
+}
+
+impl From<Control> for String {
+    fn from(c: Control) -> String {
+        match c {
+            Control::Actuators => "actuators".into(),
+            Control::Fingertips => "fingertips".into(),
+            Control::Synergy(name) => format!("synergy:{name}"),
+        }
+    }
+}
+
 /// `absolute`: the action is the target; `delta`: the action moves the target by at most
 /// `delta_scale` (in the same normalised units) per step, and the accumulated target is
 /// kept in [-1, 1].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum ActionMode {
     Absolute,
     Delta,

@@ -3,6 +3,8 @@
 use deltahands_core::{Hand, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
+use serde::{Deserialize, Serialize};
+
 use crate::grasp::{actuators_for_tips, palm_down_at, ring};
 use crate::scene::{ObjectSpec, Part, SceneSpec, Shape, TableSpec};
 use crate::thread::ThreadSpec;
@@ -98,16 +100,21 @@ pub fn world_frame() -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::identity(), UnitQuaternion::identity())
 }
 
-/// A screw cap on a bottle: sizes of the cap-twisting scene.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A screw cap on a bottle: sizes of the cap-twisting scene. In the cap task's config the
+/// cap's mass and friction are drawn per episode from their ranges and the free bottle is
+/// a task setting, so those three fields are not part of its serde form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct CapSpec {
     /// Cap radius, m (15 mm: a 30 mm cap).
     pub radius: f64,
     /// Cap height, m (15 mm).
     pub height: f64,
     /// Cap mass, kg (5 g).
+    #[serde(skip)]
     pub mass: f64,
     /// Cap friction coefficient (against the TPU tips the smaller one applies).
+    #[serde(skip)]
     pub friction: f64,
     /// Bottle body radius (m), height (m) and mass (kg, used when it stands free).
     pub bottle_radius: f64,
@@ -119,6 +126,7 @@ pub struct CapSpec {
     /// Gap between the seated cap and the bottle's shoulder, m.
     pub shoulder_gap: f64,
     /// The bottle stands free on the table instead of being fixed to it.
+    #[serde(skip)]
     pub free_bottle: bool,
 }
 

@@ -56,7 +56,7 @@ fn max_torque(hand: &str, squeeze: f64) -> f64 {
 fn largest_static_friction_is_at_most_60_percent_of_the_paper9_torque() {
     let hand_max = max_torque("paper-9", SQUEEZE);
     let cfg = CapConfig::new(Hand::new(presets::preset("paper-9").unwrap()).unwrap());
-    let drawn_max = cfg.static_torque[1];
+    let drawn_max = cfg.task.static_torque[1];
     println!(
         "paper-9 max opening torque {:.1} mN m, largest static friction {:.1} mN m ({:.0}%)",
         1e3 * hand_max,

@@ -1,13 +1,12 @@
 use deltahands_core::preset_hand;
 use deltahands_sim::batch::BatchEnv;
-use deltahands_sim::tasks::cube::{CubeConfig, CubeEnv};
-use deltahands_sim::tasks::Task;
+use deltahands_sim::tasks::cube::{CubeConfig, CubeEnv, CubeTask};
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 
 fn rollout(threads: usize, seed: u64) -> Vec<u32> {
     let cfg = CubeConfig::new(preset_hand("paper-9").unwrap());
-    let mut b = BatchEnv::<CubeEnv>::new(cfg, 4, threads).unwrap();
+    let mut b = BatchEnv::<CubeTask>::new(cfg, 4, threads).unwrap();
     let mut trace: Vec<u32> = b.reset(Some(seed)).iter().map(|v| v.to_bits()).collect();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     for _ in 0..150 {
@@ -54,9 +53,9 @@ fn holding_still_keeps_the_cube_and_does_not_succeed() {
             .collect();
         for _ in 0..100 {
             let out = e.step(&hold, &mut obs);
-            assert!(!out.info.physics_error);
+            assert!(!out.physics_error);
             if out.terminated || out.truncated {
-                successes += out.info.is_success as usize;
+                successes += out.is_success as usize;
                 drops += out.info.dropped as usize;
                 break;
             }

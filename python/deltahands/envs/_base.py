@@ -1,18 +1,19 @@
 """The Gymnasium classes every DeltaHands task shares: a single env (the batch with one
-world) and a native vector env over the Rust batch. A task module supplies its docstring,
-its arguments with their defaults and the function that builds its native batch; the
-stepping, autoreset, info and rendering logic lives here once."""
+world) and a native vector env over the Rust batch. A task module supplies its docstring
+and its registry entry (`deltahands.tasks.TaskEntry`); the arguments, stepping, autoreset,
+info and rendering logic live here once."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, ClassVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from .. import _native
 from ..errors import ArgumentError
-from ._common import as_actions, check_num_envs, check_num_threads, check_render_mode, reject_unknown
+from ._common import as_actions, check_num_envs, check_num_threads, check_render_mode, reject_unknown, resolve_hand
 
 COMMON = ("num_threads", "render_mode")
 #: The single env's own time limit when none is given: none. Through `gymnasium.make` the
@@ -35,31 +36,43 @@ class _Renders:
 
 
 class _Task:
-    """What a task module defines (class attributes of its env classes)."""
+    """What a task module defines: the class attribute `TASK`, its registry entry
+    (`deltahands.tasks.TaskEntry`). The arguments, their defaults (from the Rust task
+    config) and the native batch come from there."""
 
-    #: Task arguments and their defaults, in signature order.
-    DEFAULTS: ClassVar[dict[str, Any]]
-    #: Builds the native batch: (num_envs, num_threads, **task arguments) -> (hand spec, batch).
-    make_batch: ClassVar[Callable[..., tuple[Any, Any]]]
+    TASK: ClassVar[Any]
     #: Camera of the renderer (`Renderer` keyword arguments).
     _camera: ClassVar[dict[str, Any]] = {}
 
     def _build(self, num_envs, kwargs):
-        unknown = {k: v for k, v in kwargs.items() if k not in self.DEFAULTS and k not in COMMON}
-        reject_unknown(unknown, tuple(self.DEFAULTS) + COMMON + (("num_envs",) if isinstance(self, VectorEnv) else ()))
-        args = {k: kwargs.get(k, v) for k, v in self.DEFAULTS.items()}
+        entry = type(self).TASK
+        defaults = entry.defaults()
+        unknown = {k: v for k, v in kwargs.items() if k not in defaults and k not in COMMON}
+        reject_unknown(unknown, tuple(defaults) + COMMON + (("num_envs",) if isinstance(self, VectorEnv) else ()))
         self.render_mode = check_render_mode(kwargs.get("render_mode"))
         threads = check_num_threads(kwargs.get("num_threads"), num_envs)
-        spec, self._batch = type(self).make_batch(num_envs, threads, **args)
+        spec = resolve_hand(kwargs.get("hand", defaults["hand"]))
+        task_config = kwargs.get("task_config")
+        if task_config is not None and not isinstance(task_config, dict):
+            raise ArgumentError(f"argument `task_config`: expected a dict of config fields (see deltahands.tasks.default_config({entry.name!r})), got {type(task_config).__name__}")
+        # Only the arguments given go to Rust: the defaults are Rust's.
+        args = {k: v for k, v in kwargs.items() if k in defaults and k not in ("hand", "task_config")}
+        self._batch = _native.make_batch(entry.native_name, spec, num_envs, threads, args or None, task_config)
         self.hand = spec
         self.num_threads = threads
         self.observation_layout = self._batch.observation_layout
         self.info_keys = tuple(self._batch.info_keys)
         limit = self._batch.max_episode_steps
         self.max_episode_steps = None if limit >= NO_LIMIT else limit
-        args["hand"] = spec
-        self._kwargs = args
+        cfg = self._batch.config
+        self._kwargs = {"hand": spec, **{k: cfg[k] for k in defaults if k not in ("hand", "task_config")}, "task_config": task_config}
         return threads
+
+    @property
+    def config(self) -> dict:
+        """The task config this env runs (every field, resolved; see
+        `deltahands.tasks.default_config`)."""
+        return self._batch.config
 
 
 class DeltaHandsEnv(_Renders, _Task, gym.Env):
@@ -69,7 +82,11 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
 
     def __init__(self, **kwargs):
         # See NO_LIMIT: the time limit is the TimeLimit wrapper's unless given here.
-        if kwargs.get("max_episode_steps") is None:
+        tc = kwargs.get("task_config")
+        if isinstance(tc, dict) and "max_episode_steps" in tc and tc["max_episode_steps"] is None:
+            kwargs["task_config"] = {k: v for k, v in tc.items() if k != "max_episode_steps"}
+            tc = kwargs["task_config"]
+        if kwargs.get("max_episode_steps") is None and "max_episode_steps" not in (tc if isinstance(tc, dict) else {}):
             kwargs["max_episode_steps"] = NO_LIMIT
         self._build(1, kwargs)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
@@ -175,18 +192,3 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
     def inject_fault(self, i: int):
         """Make env i's next step fail (for tests of physics-error handling)."""
         self._batch.inject_fault(i)
-
-
-def check_int(name, v, allow_none=False):
-    if allow_none and v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-        extra = " or None" if allow_none else ""
-        raise ArgumentError(f"argument `{name}`: expected an integer >= 1{extra}, got {v!r}")
-    return int(v)
-
-
-def check_control(control):
-    if not isinstance(control, str):
-        raise ArgumentError(f"argument `control`: expected a string, got {control!r}")
-    return control

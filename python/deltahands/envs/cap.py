@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _native
-from ..errors import ArgumentError
-from ._base import DeltaHandsEnv, DeltaHandsVectorEnv, check_control, check_int
-from ._common import resolve_hand
+from ..tasks import Curve, TaskEntry
+from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
 
 DOC = """
     ## Description
@@ -74,11 +72,22 @@ DOC = """
     touching the cap) and `cap_released`.
 
     ## Arguments
-    `hand` (preset name, TOML path or `HandSpec`; default `"paper-9"`), `control`,
-    `action_mode`, `wrist` (False), `privileged` (True), `target_turns` (0.5; levels 0.25,
-    0.5 and 1; at most 1.5), `remove` (False), `free_bottle` (False), `max_episode_steps`
-    (see Episode End), `num_threads` (single env: 1; vector env: all cores),
-    `render_mode` (None or `"rgb_array"`). Unknown arguments raise `ArgumentError`.
+    - `hand` (default `"paper-9"`): preset name, TOML path or `HandSpec`.
+    - `control` (default `"actuators"`) and `action_mode` (default `"absolute"`): see Action
+      Space; `wrist` (default `False`).
+    - `privileged` (default `True`): include the privileged observation terms.
+    - `target_turns` (default `0.5`): levels 0.25, 0.5 and 1; at most 1.5 (the thread's free
+      turns) unless `remove`.
+    - `remove` (default `False`), `free_bottle` (default `False`).
+    - `max_episode_steps` (default `None`: the level's time limit, see Episode End).
+    - `task_config` (default `None`): a dict that overrides any field of the task's config,
+      `deltahands.tasks.default_config("cap")` (reward weights, thread friction ranges, cap
+      mass and friction ranges, cap and bottle geometry, physics), for example
+      `{"static_torque": [0.02, 0.03]}`; an unknown field or a bad value raises
+      `ConfigError` naming it.
+    - `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
+      `"rgb_array"`).
+    Unknown arguments raise `ArgumentError`.
 
     The scripted reference gait (`deltahands.policies.CapScriptedPolicy`, paper-9) opens the
     default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 200 steps on
@@ -93,54 +102,64 @@ DOC = """
 """
 
 
-def _make_batch(num_envs, num_threads, hand, control, action_mode, wrist, privileged, target_turns, remove, free_bottle, max_episode_steps):
-    spec = resolve_hand(hand)
-    if isinstance(target_turns, bool) or not isinstance(target_turns, (int, float, np.integer, np.floating)) or not np.isfinite(target_turns) or target_turns <= 0:
-        raise ArgumentError(f"argument `target_turns`: expected a number > 0 (levels 0.25, 0.5, 1; at most 1.5), got {target_turns!r}")
-    batch = _native.cap_batch(
-        spec,
-        num_envs,
-        num_threads,
-        control=check_control(control),
-        action_mode=action_mode,
-        wrist=bool(wrist),
-        privileged=bool(privileged),
-        target_turns=float(target_turns),
-        remove=bool(remove),
-        free_bottle=bool(free_bottle),
-        max_episode_steps=check_int("max_episode_steps", max_episode_steps, allow_none=True),
-    )
-    return spec, batch
-
-
 def time_limit(target_turns: float = 0.5, remove: bool = False) -> int:
     """The level's time limit in env steps: 1.5 times what the scripted gait needs."""
-    return _native.cap_time_limit(float(target_turns), bool(remove))
+    return TASK.time_limit(target_turns=target_turns, remove=remove)
 
 
-DEFAULTS = dict(
-    hand="paper-9",
-    control="actuators",
-    action_mode="absolute",
-    wrist=False,
-    privileged=True,
-    target_turns=0.5,
-    remove=False,
-    free_bottle=False,
-    max_episode_steps=None,
+def _metrics(infos):
+    t = np.array([i["turns"] for i in infos])
+    return {"turns": float(t.mean()), "quarter_turn_rate": float(np.mean(t >= 0.25))}
+
+
+def _summary(m):
+    return {"final_turns": m["turns"], "quarter_turn_rate": m["quarter_turn_rate"]}
+
+
+def _describe(s):
+    return f"final cap angle: {s['final_turns']:.2f} turns; at least a quarter turn in {100 * s['quarter_turn_rate']:.0f}% of episodes"
+
+
+def _all_fingers(venv, obs, info):
+    """Every fingertip touching the cap (`info["contacts"]` equals the number of fingers)."""
+    return np.asarray(info["contacts"]) >= venv.hand.num_fingers
+
+
+def _hold(env):
+    """The scripted gait's closed grasp on the cap."""
+    from ..policies import CapScriptedPolicy
+
+    close = CapScriptedPolicy(env)._command(0)
+    return lambda o: np.tile(close, (o.shape[0], 1))
+
+
+TASK = TaskEntry(
+    name="cap",
+    id="DeltaHands/CapTwist-v0",
+    module=__name__,
+    single="CapTwistEnv",
+    vector="CapTwistVectorEnv",
+    arguments=("wrist", "target_turns", "remove", "free_bottle"),
+    train_config="cap_twist.yaml",
+    scripted_policy="deltahands.policies:CapScriptedPolicy",
+    metrics=_metrics,
+    curve=Curve("turns", "cap angle", "final cap angle (turns)", 1.0, "turns", 2),
+    summary=_summary,
+    describe=_describe,
+    useful_state=("every fingertip touching the cap", _all_fingers),
+    hold=_hold,
 )
+
 CAMERA = dict(eye=(0.16, -0.20, 0.19), target=(0.0, 0.0, 0.07), fov_deg=30.0)
 
 
 class CapTwistEnv(DeltaHandsEnv):
     __doc__ = "Cap twisting, one world (the batch with one env)." + DOC
-    DEFAULTS = DEFAULTS
-    make_batch = staticmethod(_make_batch)
+    TASK = TASK
     _camera = CAMERA
 
 
 class CapTwistVectorEnv(DeltaHandsVectorEnv):
     __doc__ = "Cap twisting, many worlds stepped in parallel in Rust." + DOC
-    DEFAULTS = DEFAULTS
-    make_batch = staticmethod(_make_batch)
+    TASK = TASK
     _camera = CAMERA

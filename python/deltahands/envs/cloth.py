@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _native
-from ..errors import ArgumentError
-from ._base import DeltaHandsEnv, DeltaHandsVectorEnv, check_control, check_int
-from ._common import resolve_hand
+from ..tasks import Curve, TaskEntry
+from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
 
 DOC = """
     ## Description
@@ -80,11 +78,21 @@ DOC = """
     between two fingertips), `released` and `max_stretch`.
 
     ## Arguments
-    `hand` (preset name, TOML path or `HandSpec`; default `"paper-9"`), `control`,
-    `action_mode`, `wrist_yaw` (False), `privileged` (True), `folds` (1 or 2),
-    `particle_grid` (0: none; 2 to 20), `max_episode_steps` (see Episode End),
-    `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
-    `"rgb_array"`). Unknown arguments raise `ArgumentError`.
+    - `hand` (default `"paper-9"`): preset name, TOML path or `HandSpec`.
+    - `control` (default `"actuators"`) and `action_mode` (default `"absolute"`): see Action
+      Space; `wrist_yaw` (default `False`).
+    - `privileged` (default `True`): include the privileged observation terms.
+    - `folds` (default `1`): 1 or 2.
+    - `particle_grid` (default `0`): 0 (none) or 2 to the particles per side (20).
+    - `max_episode_steps` (default `None`: the level's time limit, see Episode End).
+    - `task_config` (default `None`): a dict that overrides any field of the task's config,
+      `deltahands.tasks.default_config("cloth")` (reward weights, the cloth's randomisation
+      ranges, its grid, substeps and pinch model, the success threshold, physics), for
+      example `{"reward": {"reach": 2.0}, "side": [0.09, 0.09]}`; an unknown field or a bad
+      value raises `ConfigError` naming it.
+    - `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
+      `"rgb_array"`).
+    Unknown arguments raise `ArgumentError`.
 
     The scripted reference fold (`deltahands.policies.ClothScriptedPolicy`, privileged
     observations: two fingertip pairs pinch the moving edge near its corners, the wrist carries
@@ -97,57 +105,63 @@ DOC = """
 """
 
 
-def _make_batch(num_envs, num_threads, hand, control, action_mode, wrist_yaw, privileged, folds, particle_grid, max_episode_steps):
-    spec = resolve_hand(hand)
-    if isinstance(folds, bool) or folds not in (1, 2):
-        raise ArgumentError(f"argument `folds`: allowed values 1, 2; got {folds!r}")
-    grid = particle_grid
-    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid == 1 or not 0 <= grid <= 20:
-        raise ArgumentError(f"argument `particle_grid`: expected 0 (none) or 2 to 20, got {particle_grid!r}")
-    batch = _native.cloth_batch(
-        spec,
-        num_envs,
-        num_threads,
-        control=check_control(control),
-        action_mode=action_mode,
-        wrist_yaw=bool(wrist_yaw),
-        privileged=bool(privileged),
-        folds=int(folds),
-        particle_grid=int(grid),
-        max_episode_steps=check_int("max_episode_steps", max_episode_steps, allow_none=True),
-    )
-    return spec, batch
-
-
 def time_limit(folds: int = 1) -> int:
     """The level's time limit in env steps: 1.5 times what the scripted fold needs."""
-    if isinstance(folds, bool) or folds not in (1, 2):
-        raise ArgumentError(f"argument `folds`: allowed values 1, 2; got {folds!r}")
-    return _native.cloth_time_limit(int(folds))
+    return TASK.time_limit(folds=folds)
 
 
-DEFAULTS = dict(
-    hand="paper-9",
-    control="actuators",
-    action_mode="absolute",
-    wrist_yaw=False,
-    privileged=True,
-    folds=1,
-    particle_grid=0,
-    max_episode_steps=None,
+def _metrics(infos):
+    p = np.array([i["normalized_performance"] for i in infos])
+    return {"normalized_performance": float(p.mean()), "half_fold_rate": float(np.mean(p >= 0.5))}
+
+
+def _summary(m):
+    return {"final_normalized_performance": m["normalized_performance"], "half_fold_rate": m["half_fold_rate"]}
+
+
+def _describe(s):
+    return f"final normalised performance: {s['final_normalized_performance']:.2f}; at least 0.5 in {100 * s['half_fold_rate']:.0f}% of episodes"
+
+
+def _pinched(venv, obs, info):
+    """The cloth pinched between fingertips (`info["pinched"]`)."""
+    return np.asarray(info["pinched"]).astype(float) >= 1
+
+
+def _hold(env):
+    """The fingertips pressing on the cloth (the ceiling's scene): the actuators held, the
+    wrist lowered."""
+    m = env.unwrapped.hand.num_actuators
+    stroke = env.unwrapped.hand.actuator_stroke
+    return lambda o: np.concatenate([2 * o[:, :m] / stroke - 1, np.tile([0.0, 0.0, -1.0], (o.shape[0], 1))], 1).astype(np.float32)
+
+
+TASK = TaskEntry(
+    name="cloth",
+    id="DeltaHands/ClothFold-v0",
+    module=__name__,
+    single="ClothFoldEnv",
+    vector="ClothFoldVectorEnv",
+    arguments=("wrist_yaw", "folds", "particle_grid"),
+    train_config="cloth_fold.yaml",
+    scripted_policy="deltahands.policies:ClothScriptedPolicy",
+    metrics=_metrics,
+    curve=Curve("normalized_performance", "normalised performance", "final normalised performance", 1.0, "", 2),
+    summary=_summary,
+    describe=_describe,
+    useful_state=("cloth pinched between fingertips (info['pinched'])", _pinched),
+    hold=_hold,
 )
 CAMERA = dict(eye=(0.17, -0.20, 0.10), target=(0.0, 0.01, 0.012), fov_deg=34.0)
 
 
 class ClothFoldEnv(DeltaHandsEnv):
     __doc__ = "Cloth folding, one world (the batch with one env)." + DOC
-    DEFAULTS = DEFAULTS
-    make_batch = staticmethod(_make_batch)
+    TASK = TASK
     _camera = CAMERA
 
 
 class ClothFoldVectorEnv(DeltaHandsVectorEnv):
     __doc__ = "Cloth folding, many worlds stepped in parallel in Rust." + DOC
-    DEFAULTS = DEFAULTS
-    make_batch = staticmethod(_make_batch)
+    TASK = TASK
     _camera = CAMERA

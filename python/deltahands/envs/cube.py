@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from .. import _native
-from ._base import DeltaHandsEnv, DeltaHandsVectorEnv, check_control, check_int
-from ._common import resolve_hand
+import numpy as np
+
+from ..tasks import Curve, TaskEntry
+from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
 
 DOC = """
     ## Description
@@ -70,11 +71,20 @@ DOC = """
     `info["physics_error"]`; its final observation has non-finite values set to 0.
 
     ## Arguments
-    `hand` (preset name, TOML path or `HandSpec`; default `"paper-9"`), `control`,
-    `action_mode`, `wrist` (False), `privileged` (True), `start` (`"hand"` or `"table"`),
-    `max_episode_steps` (100), `num_threads` (single env: 1; vector env: all cores),
-    `render_mode` (None or `"rgb_array"`: a 480 x 480 image of the palm, the Delta links drawn
-    from the kinematics, the tips, the table, the cube and the goal as a green wireframe).
+    - `hand` (default `"paper-9"`): preset name, TOML path or `HandSpec`.
+    - `control` (default `"actuators"`) and `action_mode` (default `"absolute"`): see Action
+      Space; `wrist` (default `False`).
+    - `privileged` (default `True`): include the privileged observation terms.
+    - `start` (default `"hand"`): `"hand"` or `"table"`.
+    - `max_episode_steps` (default `None`: 100 steps).
+    - `task_config` (default `None`): a dict that overrides any field of the task's config,
+      `deltahands.tasks.default_config("cube")` (reward weights, randomisation ranges, goal
+      ranges, success thresholds, physics), for example
+      `{"reward": {"drop": 20.0}, "size": [0.03, 0.03]}`; an unknown field or a bad value
+      raises `ConfigError` naming it.
+    - `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
+      `"rgb_array"`: a 480 x 480 image of the palm, the Delta links drawn from the kinematics,
+      the tips, the table, the cube and the goal as a green wireframe).
     Unknown arguments raise `ArgumentError`.
 
     ## Version History
@@ -82,32 +92,70 @@ DOC = """
 """
 
 
-def _make_batch(num_envs, num_threads, hand, control, action_mode, wrist, privileged, start, max_episode_steps):
-    spec = resolve_hand(hand)
-    batch = _native.cube_batch(
-        spec,
-        num_envs,
-        num_threads,
-        control=check_control(control),
-        action_mode=action_mode,
-        wrist=bool(wrist),
-        privileged=bool(privileged),
-        start=start,
-        max_episode_steps=100 if max_episode_steps is None else check_int("max_episode_steps", max_episode_steps),
-    )
-    return spec, batch
+#: Metres of pose error per radian of yaw error: 0.1 rad counts as 5 mm, as the success
+#: thresholds (5 mm, 0.1 rad) weigh them.
+YAW_WEIGHT = 0.05
 
 
-DEFAULTS = dict(hand="paper-9", control="actuators", action_mode="absolute", wrist=False, privileged=True, start="hand", max_episode_steps=None)
+def _metrics(infos):
+    d = np.array([i["goal_distance"] for i in infos])
+    e = np.array([i["yaw_error"] for i in infos])
+    return {"goal_distance": float(np.mean(d + YAW_WEIGHT * e)), "position_error": float(d.mean()), "yaw_error": float(e.mean())}
+
+
+def _summary(m):
+    return {"final_pose_error_m": m["goal_distance"], "final_goal_distance_m": m["position_error"], "final_yaw_error_rad": m["yaw_error"]}
+
+
+def _describe(s):
+    return f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error {s['final_yaw_error_rad']:.3f} rad"
+
+
+def _held(venv, obs, info):
+    """A stable grasp: the cube not dropped (the episode still on), still (under 1 cm/s and
+    0.5 rad/s) and touched by at least two fingertips (contact force over 0.05 N)."""
+    from ..benchmark import UsefulStateUnavailable
+    from ..policies import _slices
+
+    sl = _slices(venv.observation_layout)
+    if "cube_velocity" not in sl or "fingertip_forces" not in sl:
+        raise UsefulStateUnavailable("needs the privileged observations (cube_velocity, fingertip_forces)")
+    n = obs.shape[0]
+    vel = obs[:, sl["cube_velocity"]]
+    tips = np.linalg.norm(obs[:, sl["fingertip_forces"]].reshape(n, venv.hand.num_fingers, 3), axis=-1)
+    return (np.linalg.norm(vel[:, :3], axis=1) < 0.01) & (np.linalg.norm(vel[:, 3:], axis=1) < 0.5) & ((tips > 0.05).sum(axis=1) >= 2)
+
+
+def _hold(env):
+    """Actions that keep the cube in its reset grasp."""
+    m = env.unwrapped.hand.num_actuators
+    stroke = env.unwrapped.hand.actuator_stroke
+    return lambda o: (2 * o[:, :m] / stroke - 1).astype(np.float32)
+
+
+TASK = TaskEntry(
+    name="cube",
+    id="DeltaHands/CubeReposition-v0",
+    module=__name__,
+    single="CubeRepositionEnv",
+    vector="CubeRepositionVectorEnv",
+    arguments=("wrist", "start"),
+    train_config="cube_reposition.yaml",
+    scripted_policy="deltahands.policies:CubeScriptedPolicy",
+    metrics=_metrics,
+    curve=Curve("goal_distance", "pose error", "final pose error (mm, 0.1 rad = 5 mm)", 1e3, "mm", 1),
+    summary=_summary,
+    describe=_describe,
+    useful_state=("cube held in a stable grasp (not dropped, still, >= 2 fingertips in contact)", _held),
+    hold=_hold,
+)
 
 
 class CubeRepositionEnv(DeltaHandsEnv):
     __doc__ = "In-hand cube repositioning, one world (the batch with one env)." + DOC
-    DEFAULTS = DEFAULTS
-    make_batch = staticmethod(_make_batch)
+    TASK = TASK
 
 
 class CubeRepositionVectorEnv(DeltaHandsVectorEnv):
     __doc__ = "In-hand cube repositioning, many worlds stepped in parallel in Rust." + DOC
-    DEFAULTS = DEFAULTS
-    make_batch = staticmethod(_make_batch)
+    TASK = TASK

@@ -15,21 +15,24 @@
 //! and the normalised performance `(p - p0) / (0 - p0)` (`p0` at the reset) is 1 for a
 //! perfect fold and 0 for the flat cloth.
 
-use deltahands_core::{Error, Hand, Problem, Result};
+use deltahands_core::{Hand, Problem, Result};
 use nalgebra::{Isometry3, Vector3};
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
 
 use crate::cloth::{Cloth, ClothSpec};
-use crate::control::{ActionMode, Control};
 use crate::grasp::{actuators_for_tips, grasp_height, palm_down_at, ring};
 use crate::scene::{SceneSpec, TableSpec};
-use crate::tasks::driver::{scrub, Driver};
-use crate::tasks::{check_range, StepOut, Task, TaskInfo};
-use crate::world::{PhysicsParams, Snapshot, World};
+use crate::tasks::{
+    check_fingers, check_range, Cx, Drawable, ObsWriter, Part, Score, Task, TaskConfig, TaskEnv,
+    TaskInfo, Term, Value, Wrist,
+};
+use crate::world::World;
 
 /// Reward coefficients (see the env docstring).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ClothReward {
     /// Per unit of normalised-performance progress in a step (a potential-based form of
     /// SoftGym's `-p`).
@@ -37,8 +40,6 @@ pub struct ClothReward {
     /// Per metre of mean distance from each grasp point (the two corners of the edge that
     /// moves) to its nearest fingertip, while no fingertip pair holds the cloth.
     pub reach: f64,
-    /// Times the squared norm of the action.
-    pub action: f64,
     /// Once, on success (which ends the episode).
     pub success: f64,
 }
@@ -48,46 +49,42 @@ impl Default for ClothReward {
         Self {
             fold: 10.0,
             reach: 1.0,
-            action: 0.01,
             success: 10.0,
         }
     }
 }
 
-/// The task's configuration; every field has a documented default.
-#[derive(Debug, Clone)]
-pub struct ClothConfig {
-    pub hand: Hand,
-    pub control: Control,
-    pub action_mode: ActionMode,
-    /// The wrist's yaw is an action too (x, y, z always are).
+/// The cloth task's own parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClothParams {
+    /// The wrist's yaw rate is an action too (up to 1 rad/s; x, y, z velocity always are).
     pub wrist_yaw: bool,
-    /// Include the privileged observation terms.
-    pub privileged: bool,
-    /// Side of the downsampled particle grid in the observation (0: none; privileged).
-    pub particle_grid: usize,
-    /// Control period, s (20 Hz).
-    pub control_dt: f64,
-    /// Time limit in control steps; `None` picks the level's default
-    /// ([`ClothConfig::time_limit`]).
-    pub max_episode_steps: Option<usize>,
-    pub physics: PhysicsParams,
-    /// The cloth's nominal parameters (side, grid, stiffness, friction, pinch).
-    pub cloth: ClothSpec,
-    /// Ranges drawn per episode: side (m), stretch and bending compliance (m/N), areal
-    /// density (kg/m^2), static friction with the table and the fingertips (kinetic is
-    /// `kinetic_ratio` of it), initial yaw (rad) and centre offset (m).
-    pub side: [f64; 2],
-    pub stretch_compliance: [f64; 2],
-    pub bend_compliance: [f64; 2],
-    pub areal_density: [f64; 2],
-    pub table_friction: [f64; 2],
-    pub tip_friction: [f64; 2],
-    pub kinetic_ratio: f64,
-    pub yaw: f64,
-    pub offset: f64,
     /// 1 (fold in half) or 2 (two perpendicular folds: quarters).
     pub folds: usize,
+    /// Side of the downsampled particle grid in the observation (0: none; privileged).
+    pub particle_grid: usize,
+    /// The cloth's nominal parameters (grid, shear compliance, thickness, substeps, pinch);
+    /// the per-episode ones are drawn from the ranges below.
+    pub cloth: ClothSpec,
+    /// Side range, m.
+    pub side: [f64; 2],
+    /// Stretch compliance range, m/N.
+    pub stretch_compliance: [f64; 2],
+    /// Bending compliance range, m/N.
+    pub bend_compliance: [f64; 2],
+    /// Areal density range, kg/m^2.
+    pub areal_density: [f64; 2],
+    /// Static friction range with the table (kinetic is `kinetic_ratio` of it).
+    pub table_friction: [f64; 2],
+    /// Static friction range with the fingertips.
+    pub tip_friction: [f64; 2],
+    /// Kinetic over static friction.
+    pub kinetic_ratio: f64,
+    /// Initial yaw half-range, rad.
+    pub yaw: f64,
+    /// Initial centre offset half-range, m.
+    pub offset: f64,
     /// Normalised performance that counts as folded.
     pub success_threshold: f64,
     /// Height of the fingertip centres above the table with the palm at home and the
@@ -95,6 +92,34 @@ pub struct ClothConfig {
     pub hover: f64,
     pub reward: ClothReward,
 }
+
+impl Default for ClothParams {
+    fn default() -> Self {
+        Self {
+            wrist_yaw: false,
+            folds: 1,
+            particle_grid: 0,
+            cloth: ClothSpec::default(),
+            side: [0.085, 0.095],
+            stretch_compliance: [5e-8, 2e-7],
+            bend_compliance: [0.3, 3.0],
+            areal_density: [0.15, 0.3],
+            table_friction: [0.5, 0.7],
+            tip_friction: [0.8, 1.0],
+            kinetic_ratio: 0.85,
+            yaw: 0.05,
+            offset: 0.003,
+            success_threshold: 0.8,
+            hover: 0.015,
+            reward: ClothReward::default(),
+        }
+    }
+}
+
+/// The cloth task's configuration.
+pub type ClothConfig = TaskConfig<ClothParams>;
+/// One cloth world.
+pub type ClothEnv = TaskEnv<ClothTask>;
 
 /// Control steps the scripted fold needs for one fold: the slowest of 100 seeded episodes
 /// (paper-9, seeds 1000 to 1099: 76 on average, 83 at most; see the README). The default
@@ -106,162 +131,9 @@ pub const CLOTH_WRIST_XY: f64 = 0.07;
 pub const CLOTH_WRIST_DOWN: f64 = 0.035;
 pub const CLOTH_WRIST_UP: f64 = 0.06;
 
-impl ClothConfig {
-    pub fn new(hand: Hand) -> ClothConfig {
-        ClothConfig {
-            hand,
-            control: Control::Actuators,
-            action_mode: ActionMode::Absolute,
-            wrist_yaw: false,
-            privileged: true,
-            particle_grid: 0,
-            control_dt: 0.05,
-            max_episode_steps: None,
-            physics: PhysicsParams::default(),
-            cloth: ClothSpec::default(),
-            side: [0.085, 0.095],
-            stretch_compliance: [5e-8, 2e-7],
-            bend_compliance: [0.3, 3.0],
-            areal_density: [0.15, 0.3],
-            table_friction: [0.5, 0.7],
-            tip_friction: [0.8, 1.0],
-            kinetic_ratio: 0.85,
-            yaw: 0.05,
-            offset: 0.003,
-            folds: 1,
-            success_threshold: 0.8,
-            hover: 0.015,
-            reward: ClothReward::default(),
-        }
-    }
-
-    pub fn physics_steps(&self) -> usize {
-        (self.control_dt / self.physics.schedule.dt)
-            .round()
-            .max(1.0) as usize
-    }
-
-    /// The time limit in control steps: `max_episode_steps`, or 1.5 times the scripted
-    /// fold's need per fold.
-    pub fn time_limit(&self) -> usize {
-        self.max_episode_steps
-            .unwrap_or_else(|| (1.5 * SCRIPTED_STEPS_PER_FOLD * self.folds as f64).ceil() as usize)
-    }
-
-    fn check(&self) -> Result<()> {
-        let mut p = Vec::new();
-        check_range(&mut p, "side", self.side, 0.02, 0.2);
-        check_range(
-            &mut p,
-            "stretch_compliance",
-            self.stretch_compliance,
-            0.0,
-            1e-3,
-        );
-        check_range(&mut p, "bend_compliance", self.bend_compliance, 0.0, 100.0);
-        check_range(&mut p, "areal_density", self.areal_density, 0.01, 5.0);
-        check_range(&mut p, "table_friction", self.table_friction, 0.0, 5.0);
-        check_range(&mut p, "tip_friction", self.tip_friction, 0.0, 5.0);
-        if !(self.kinetic_ratio.is_finite()
-            && self.kinetic_ratio > 0.0
-            && self.kinetic_ratio <= 1.0)
-        {
-            p.push(Problem::new(
-                "kinetic_ratio",
-                format!("must be in (0, 1], got {}", self.kinetic_ratio),
-            ));
-        }
-        for (name, v) in [("yaw", self.yaw), ("offset", self.offset)] {
-            if !(v.is_finite() && v >= 0.0) {
-                p.push(Problem::new(
-                    name,
-                    format!("must be finite and >= 0, got {v}"),
-                ));
-            }
-        }
-        if !(self.hover.is_finite() && self.hover > 0.0 && self.hover < 0.05) {
-            p.push(Problem::new(
-                "hover",
-                format!("must be in (0, 0.05) m, got {}", self.hover),
-            ));
-        }
-        if !matches!(self.folds, 1 | 2) {
-            p.push(Problem::new(
-                "folds",
-                format!("allowed: 1, 2; got {}", self.folds),
-            ));
-        }
-        if !(self.success_threshold > 0.0 && self.success_threshold <= 1.0) {
-            p.push(Problem::new(
-                "success_threshold",
-                format!("must be in (0, 1], got {}", self.success_threshold),
-            ));
-        }
-        if self.cloth.n < 4 || !self.cloth.n.is_multiple_of(2) || self.cloth.n > 64 {
-            p.push(Problem::new(
-                "cloth.n",
-                format!(
-                    "particles per side must be even, 4 to 64; got {}",
-                    self.cloth.n
-                ),
-            ));
-        }
-        if self.particle_grid > self.cloth.n || self.particle_grid == 1 {
-            p.push(Problem::new(
-                "particle_grid",
-                format!(
-                    "must be 0 (none) or 2 to the particles per side ({}), got {}",
-                    self.cloth.n, self.particle_grid
-                ),
-            ));
-        }
-        if self.max_episode_steps == Some(0) {
-            p.push(Problem::new("max_episode_steps", "must be >= 1"));
-        }
-        if self.control_dt.is_nan() || self.control_dt < self.physics.schedule.dt {
-            p.push(Problem::new(
-                "control_dt",
-                "must be at least the physics step",
-            ));
-        }
-        if self.hand.num_fingers() < 2 {
-            p.push(Problem::new(
-                "hand",
-                "the cloth task needs at least 2 fingers (a pinch is two fingertips)",
-            ));
-        }
-        if p.is_empty() {
-            Ok(())
-        } else {
-            Err(Error::Config(p))
-        }
-    }
-}
-
-/// Named slices of the observation vector, in order: (name, size, privileged).
-pub fn observation_layout(cfg: &ClothConfig) -> Vec<(&'static str, usize, bool)> {
-    let mut v = Driver::hand_layout(&cfg.hand, true);
-    v.push(("folds", 1, false));
-    v.push(("cloth_keypoints", 27, false));
-    if cfg.privileged {
-        v.extend(Driver::tips_layout(&cfg.hand));
-        v.push(("held_particles", cfg.hand.num_fingers(), true));
-        if cfg.particle_grid > 0 {
-            v.push((
-                "particle_grid",
-                3 * cfg.particle_grid * cfg.particle_grid,
-                true,
-            ));
-        }
-    }
-    v
-}
-
-/// What one step reports besides observation and reward.
+/// What one step reports besides observation, reward and `is_success`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ClothInfo {
-    pub is_success: bool,
-    pub physics_error: bool,
     /// Some fingertip pair holds the cloth between them (a pinch that can lift).
     pub pinched: bool,
     /// No fingertip holds any particle.
@@ -277,7 +149,7 @@ pub struct ClothInfo {
 }
 
 impl TaskInfo for ClothInfo {
-    const FLAGS: &'static [&'static str] = &["is_success", "physics_error", "pinched", "released"];
+    const FLAGS: &'static [&'static str] = &["pinched", "released"];
     const VALUES: &'static [&'static str] = &[
         "normalized_performance",
         "fold_error",
@@ -285,12 +157,7 @@ impl TaskInfo for ClothInfo {
         "max_stretch",
     ];
     fn flag(&self, k: usize) -> bool {
-        [
-            self.is_success,
-            self.physics_error,
-            self.pinched,
-            self.released,
-        ][k]
+        [self.pinched, self.released][k]
     }
     fn value(&self, k: usize) -> f64 {
         [
@@ -300,11 +167,7 @@ impl TaskInfo for ClothInfo {
             self.max_stretch,
         ][k]
     }
-    fn set_physics_error(&mut self) {
-        self.physics_error = true;
-    }
 }
-
 /// The fold's particle pairing: for each particle its mirror in the anchor part, or itself
 /// when it is in the anchor part.
 pub fn mirror_map(n: usize, folds: usize) -> Vec<usize> {
@@ -349,118 +212,109 @@ const KEYPOINTS: [(f64, f64); 9] = [
     (0.5, 0.5),
 ];
 
-/// One cloth world with its task state.
-pub struct ClothEnv {
-    cfg: std::sync::Arc<ClothConfig>,
-    driver: Driver,
-    world: World,
-    base: Snapshot,
-    rng: Pcg64,
+/// The cloth task's state: the fold's pairing and the episode's reference.
+pub struct ClothTask {
     palm_home: Isometry3<f64>,
     mirror: Vec<usize>,
     rest: Vec<Vector3<f32>>,
     p0: f64,
     last_norm: f64,
-    steps: usize,
-    obs_dim: usize,
 }
 
-impl ClothEnv {
-    pub fn config(&self) -> &ClothConfig {
-        &self.cfg
-    }
-
-    pub fn cloth(&self) -> &Cloth {
-        self.world.cloth().expect("the cloth task has a cloth")
-    }
-
-    /// Mean of a few particles around grid fraction (u, v) (a keypoint), m.
-    pub fn keypoint(&self, u: f64, v: f64) -> Vector3<f64> {
-        let c = self.cloth();
-        let n = c.spec.n;
-        let i = ((u * (n - 1) as f64).round() as usize).min(n - 1);
-        let j = ((v * (n - 1) as f64).round() as usize).min(n - 1);
-        // Midpoints fall between two particles when n is even: average the neighbours.
-        let i2 = if u == 0.5 { (n / 2 - 1, n / 2) } else { (i, i) };
-        let j2 = if v == 0.5 { (n / 2 - 1, n / 2) } else { (j, j) };
-        let x = c.positions();
-        let mut s = Vector3::zeros();
-        for ii in [i2.0, i2.1] {
-            for jj in [j2.0, j2.1] {
-                s += x[c.index(ii, jj)].cast::<f64>();
-            }
-        }
-        s / 4.0
-    }
-
-    /// The two grasp points of the current fold: the corners of the edge that moves.
-    pub fn grasp_points(&self) -> [Vector3<f64>; 2] {
-        [self.keypoint(0.0, 0.0), self.keypoint(1.0, 0.0)]
-    }
-
-    pub fn normalized_performance(&self) -> f64 {
-        let p = fold_error(self.cloth().positions(), &self.rest, &self.mirror);
-        (p - self.p0) / (0.0 - self.p0)
-    }
-
-    fn write_obs(&self, obs: &mut [f32]) {
-        let w = &self.world;
-        let mut i = 0;
-        let mut put = |v: f64| {
-            obs[i] = v as f32;
-            i += 1;
-        };
-        self.driver.write_hand(w, &mut put);
-        put(self.cfg.folds as f64);
-        for (u, v) in KEYPOINTS {
-            for c in self.keypoint(u, v).iter() {
-                put(*c);
-            }
-        }
-        if self.cfg.privileged {
-            Driver::write_tips(w, &mut put);
-            let cloth = self.cloth();
-            let n = self.cfg.hand.num_fingers();
-            let mut held = vec![0usize; n];
-            for a in cloth.attachments() {
-                held[a.tip] += 1;
-            }
-            for h in held {
-                put(h as f64);
-            }
-            let g = self.cfg.particle_grid;
-            if g > 0 {
-                let m = cloth.spec.n;
-                let x = cloth.positions();
-                for jj in 0..g {
-                    for ii in 0..g {
-                        let i = (ii * (m - 1) + (g - 1) / 2) / (g - 1);
-                        let j = (jj * (m - 1) + (g - 1) / 2) / (g - 1);
-                        for c in x[cloth.index(i, j)].iter() {
-                            put(*c as f64);
-                        }
-                    }
-                }
-            }
-        }
-        debug_assert_eq!(i, self.obs_dim);
-    }
-}
-
-impl Task for ClothEnv {
-    type Config = ClothConfig;
+impl Task for ClothTask {
+    type Params = ClothParams;
     type Info = ClothInfo;
+    const NAME: &'static str = "cloth";
+    const ID: &'static str = "DeltaHands/ClothFold-v0";
 
-    fn new(cfg: std::sync::Arc<ClothConfig>) -> Result<ClothEnv> {
-        cfg.check()?;
-        let mut driver = Driver::new(&cfg.hand, cfg.control.clone(), cfg.action_mode, true)?;
-        if !cfg.wrist_yaw {
-            driver = driver.without_wrist_yaw();
+    fn check(cfg: &ClothConfig, p: &mut Vec<Problem>) {
+        let t = &cfg.task;
+        check_range(p, "side", t.side, 0.02, 0.2);
+        check_range(p, "stretch_compliance", t.stretch_compliance, 0.0, 1e-3);
+        check_range(p, "bend_compliance", t.bend_compliance, 0.0, 100.0);
+        check_range(p, "areal_density", t.areal_density, 0.01, 5.0);
+        check_range(p, "table_friction", t.table_friction, 0.0, 5.0);
+        check_range(p, "tip_friction", t.tip_friction, 0.0, 5.0);
+        if !(t.kinetic_ratio.is_finite() && t.kinetic_ratio > 0.0 && t.kinetic_ratio <= 1.0) {
+            p.push(Problem::new(
+                "kinetic_ratio",
+                format!("must be in (0, 1], got {}", t.kinetic_ratio),
+            ));
         }
-        driver.set_wrist_limits(
-            [-CLOTH_WRIST_XY, -CLOTH_WRIST_XY, -CLOTH_WRIST_DOWN],
-            [CLOTH_WRIST_XY, CLOTH_WRIST_XY, CLOTH_WRIST_UP],
-        );
+        for (name, v) in [("yaw", t.yaw), ("offset", t.offset)] {
+            if !(v.is_finite() && v >= 0.0) {
+                p.push(Problem::new(
+                    name,
+                    format!("must be finite and >= 0, got {v}"),
+                ));
+            }
+        }
+        if !(t.hover.is_finite() && t.hover > 0.0 && t.hover < 0.05) {
+            p.push(Problem::new(
+                "hover",
+                format!("must be in (0, 0.05) m, got {}", t.hover),
+            ));
+        }
+        if !matches!(t.folds, 1 | 2) {
+            p.push(Problem::new(
+                "folds",
+                format!("allowed: 1, 2; got {}", t.folds),
+            ));
+        }
+        if !(t.success_threshold > 0.0 && t.success_threshold <= 1.0) {
+            p.push(Problem::new(
+                "success_threshold",
+                format!("must be in (0, 1], got {}", t.success_threshold),
+            ));
+        }
+        if t.cloth.n < 4 || !t.cloth.n.is_multiple_of(2) || t.cloth.n > 64 {
+            p.push(Problem::new(
+                "cloth.n",
+                format!(
+                    "particles per side must be even, 4 to 64; got {}",
+                    t.cloth.n
+                ),
+            ));
+        }
+        if t.particle_grid > t.cloth.n || t.particle_grid == 1 {
+            p.push(Problem::new(
+                "particle_grid",
+                format!(
+                    "must be 0 (none) or 2 to the particles per side ({}), got {}",
+                    t.cloth.n, t.particle_grid
+                ),
+            ));
+        }
+        check_fingers(p, &cfg.hand, "cloth", 2, " (a pinch is two fingertips)");
+    }
+
+    fn wrist(cfg: &ClothConfig) -> Wrist {
+        Wrist::On {
+            yaw: cfg.task.wrist_yaw,
+            low: [-CLOTH_WRIST_XY, -CLOTH_WRIST_XY, -CLOTH_WRIST_DOWN],
+            high: [CLOTH_WRIST_XY, CLOTH_WRIST_XY, CLOTH_WRIST_UP],
+        }
+    }
+
+    fn default_time_limit(cfg: &ClothConfig) -> usize {
+        (1.5 * SCRIPTED_STEPS_PER_FOLD * cfg.task.folds as f64).ceil() as usize
+    }
+
+    fn terms(cfg: &ClothConfig) -> Vec<Term> {
+        let g = cfg.task.particle_grid;
+        let mut v = vec![
+            Term::public("folds", 1),
+            Term::public("cloth_keypoints", 27),
+            Term::privileged("held_particles", cfg.hand.num_fingers()),
+        ];
+        if g > 0 {
+            v.push(Term::privileged("particle_grid", 3 * g * g));
+        }
+        v
+    }
+
+    fn build(cfg: &ClothConfig) -> Result<(World, ClothTask)> {
+        let t = &cfg.task;
         let scene = SceneSpec {
             table: Some(TableSpec {
                 height: 0.0,
@@ -469,98 +323,60 @@ impl Task for ClothEnv {
             objects: Vec::new(),
             thread: None,
         };
-        let mut world = World::new(cfg.hand.clone(), &scene, cfg.physics)?;
-        let palm_home = palm_down_at(&cfg.hand, [0.0, 0.0], cfg.hover);
+        let mut world = World::new(cfg.hand.clone(), &scene, cfg.common.physics)?;
+        let palm_home = palm_home(cfg);
         world.place_palm(palm_home);
-        let cloth = Cloth::new(cfg.cloth, Vector3::zeros(), 0.0);
+        let cloth = Cloth::new(t.cloth, Vector3::zeros(), 0.0);
         let rest = cloth.positions().to_vec();
         world.set_cloth(Some(cloth));
-        let base = world.snapshot();
-        let obs_dim = observation_layout(&cfg).iter().map(|t| t.1).sum();
-        let n = cfg.cloth.n;
-        Ok(ClothEnv {
-            driver,
+        Ok((
             world,
-            base,
-            rng: Pcg64::seed_from_u64(0),
-            palm_home,
-            mirror: mirror_map(n, cfg.folds),
-            rest,
-            p0: 1.0,
-            last_norm: 0.0,
-            steps: 0,
-            obs_dim,
-            cfg,
-        })
+            ClothTask {
+                palm_home,
+                mirror: mirror_map(t.cloth.n, t.folds),
+                rest,
+                p0: 1.0,
+                last_norm: 0.0,
+            },
+        ))
     }
 
-    fn obs_dim(&self) -> usize {
-        self.obs_dim
-    }
-    fn action_dim(&self) -> usize {
-        self.driver.dim()
-    }
-    fn world(&self) -> &World {
-        &self.world
-    }
-    fn seed(&mut self, seed: u64) {
-        self.rng = Pcg64::seed_from_u64(seed);
-    }
-    fn inject_fault(&mut self) {
-        self.driver.inject_fault();
-    }
-
-    fn reset(&mut self, obs: &mut [f32]) {
-        let cfg = self.cfg.clone();
-        self.world.restore(&self.base);
-        let mut draw = |r: [f64; 2]| self.rng.random_range(r[0]..=r[1]);
-        let mut spec = cfg.cloth;
-        spec.side = draw(cfg.side);
-        spec.stretch_compliance = draw(cfg.stretch_compliance);
-        spec.bend_compliance = draw(cfg.bend_compliance);
-        spec.areal_density = draw(cfg.areal_density);
-        let mu = draw(cfg.table_friction);
-        spec.table_friction = [mu, mu * cfg.kinetic_ratio];
-        let mu = draw(cfg.tip_friction);
-        spec.tip_friction = [mu, mu * cfg.kinetic_ratio];
-        let yaw = draw([-cfg.yaw, cfg.yaw]);
+    fn reset(&mut self, cx: &mut Cx<ClothParams>, rng: &mut Pcg64) {
+        let cfg = cx.cfg.clone();
+        let t = &cfg.task;
+        let mut draw = |r: [f64; 2]| rng.random_range(r[0]..=r[1]);
+        let mut spec = t.cloth;
+        spec.side = draw(t.side);
+        spec.stretch_compliance = draw(t.stretch_compliance);
+        spec.bend_compliance = draw(t.bend_compliance);
+        spec.areal_density = draw(t.areal_density);
+        let mu = draw(t.table_friction);
+        spec.table_friction = [mu, mu * t.kinetic_ratio];
+        let mu = draw(t.tip_friction);
+        spec.tip_friction = [mu, mu * t.kinetic_ratio];
+        let yaw = draw([-t.yaw, t.yaw]);
         let centre = Vector3::new(
-            draw([-cfg.offset, cfg.offset]),
-            draw([-cfg.offset, cfg.offset]),
+            draw([-t.offset, t.offset]),
+            draw([-t.offset, t.offset]),
             0.5 * spec.thickness,
         );
         let cloth = Cloth::new(spec, centre, yaw);
         self.rest = cloth.positions().to_vec();
-        self.world.set_cloth(Some(cloth));
-        self.driver.place_palm(&mut self.world, self.palm_home);
+        cx.world.set_cloth(Some(cloth));
+        cx.driver.place_palm(&mut cx.world, self.palm_home);
         // Fingers spread at mid stroke, hovering over the cloth.
         let z = grasp_height(&cfg.hand);
         let open = actuators_for_tips(&cfg.hand, &ring(&cfg.hand, 0.035, z));
-        self.world.place_actuators(&open);
-        self.world.steps(2);
-        self.driver.start(&self.world);
+        cx.world.place_actuators(&open);
+        cx.world.steps(2);
         self.p0 = fold_error(&self.rest, &self.rest, &self.mirror).max(1e-9);
-        self.last_norm = self.normalized_performance();
-        self.steps = 0;
-        self.write_obs(obs);
+        self.last_norm = self.normalized_performance(&cx.world);
     }
 
-    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> StepOut<ClothInfo> {
-        let cfg = self.cfg.clone();
-        let failed = self
-            .driver
-            .step(&mut self.world, action, cfg.control_dt, cfg.physics_steps());
-        self.steps += 1;
-        let mut out = StepOut::<ClothInfo>::default();
-        if failed {
-            out.truncated = true;
-            out.info.physics_error = true;
-            self.write_obs(obs);
-            scrub(obs);
-            return out;
-        }
-        let rw = cfg.reward;
-        let cloth = self.cloth();
+    fn score(&mut self, cx: &Cx<ClothParams>) -> Score<ClothInfo> {
+        let t = &cx.cfg.task;
+        let rw = t.reward;
+        let cloth = cloth(&cx.world);
         let p = fold_error(cloth.positions(), &self.rest, &self.mirror);
         let norm = (p - self.p0) / (0.0 - self.p0);
         let held = cloth.attachments().len();
@@ -568,10 +384,9 @@ impl Task for ClothEnv {
         let mut r = rw.fold * (norm - self.last_norm);
         self.last_norm = norm;
         if !pinched {
-            let n = cfg.hand.num_fingers();
-            let tips: Vec<Vector3<f64>> = (0..n).map(|k| self.world.tip_position(k)).collect();
-            let gap: f64 = self
-                .grasp_points()
+            let n = cx.cfg.hand.num_fingers();
+            let tips: Vec<Vector3<f64>> = (0..n).map(|k| cx.world.tip_position(k)).collect();
+            let gap: f64 = grasp_points(&cx.world)
                 .iter()
                 .map(|g| {
                     tips.iter()
@@ -582,29 +397,169 @@ impl Task for ClothEnv {
                 / 2.0;
             r -= rw.reach * gap;
         }
-        let a2: f64 = action.iter().map(|a| (*a as f64).powi(2)).sum();
-        r -= rw.action * a2;
+        let mut out = Score::<ClothInfo>::default();
         out.info.normalized_performance = norm;
         out.info.fold_error = p;
         out.info.held = held as f64;
         out.info.pinched = pinched;
         out.info.released = held == 0;
-        out.info.max_stretch = self.cloth().stretch().0;
-        if norm >= cfg.success_threshold && held == 0 {
+        out.info.max_stretch = cloth.stretch().0;
+        if norm >= t.success_threshold && held == 0 {
             r += rw.success;
-            out.info.is_success = true;
+            out.success = true;
             out.terminated = true;
         }
-        if !out.terminated && self.steps >= cfg.time_limit() {
-            out.truncated = true;
-        }
         out.reward = r;
-        self.write_obs(obs);
         out
+    }
+
+    fn observe(&self, cx: &Cx<ClothParams>, part: Part, w: &mut ObsWriter) {
+        let c = cloth(&cx.world);
+        match part {
+            Part::Public => {
+                w.term("folds");
+                w.put(cx.cfg.task.folds as f64);
+                w.term("cloth_keypoints");
+                for (u, v) in KEYPOINTS {
+                    w.put_all(keypoint(c, u, v).iter().copied());
+                }
+            }
+            Part::Privileged => {
+                w.term("held_particles");
+                for h in held_per_tip(c, cx.cfg.hand.num_fingers()) {
+                    w.put(h as f64);
+                }
+                let g = cx.cfg.task.particle_grid;
+                if g > 0 {
+                    w.term("particle_grid");
+                    let m = c.spec.n;
+                    let x = c.positions();
+                    for jj in 0..g {
+                        for ii in 0..g {
+                            let i = (ii * (m - 1) + (g - 1) / 2) / (g - 1);
+                            let j = (jj * (m - 1) + (g - 1) / 2) / (g - 1);
+                            w.put_all(x[c.index(i, j)].iter().map(|v| *v as f64));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn state(&self, cx: &Cx<ClothParams>) -> Vec<(&'static str, Value)> {
+        let w = &cx.world;
+        let c = cloth(w);
+        let held = held_per_tip(c, w.hand().num_fingers());
+        vec![
+            (
+                "grasp_points",
+                Value::Rows(
+                    grasp_points(w)
+                        .iter()
+                        .map(|p| p.as_slice().to_vec())
+                        .collect(),
+                ),
+            ),
+            ("side", Value::Float(c.spec.side)),
+            (
+                "normalized_performance",
+                Value::Float(self.normalized_performance(w)),
+            ),
+            (
+                "held",
+                Value::Ints(held.iter().map(|&h| h as i64).collect()),
+            ),
+            ("pinched", Value::Bool(c.pinched_by_pair())),
+            (
+                "palm",
+                Value::Floats(w.palm_pose().translation.vector.as_slice().to_vec()),
+            ),
+            (
+                "palm_home",
+                Value::Floats(self.palm_home.translation.vector.as_slice().to_vec()),
+            ),
+        ]
+    }
+
+    fn draw(&self, cx: &Cx<ClothParams>) -> Vec<Drawable> {
+        let c = cloth(&cx.world);
+        let n = c.spec.n;
+        vec![Drawable::Points {
+            key: "cloth",
+            shape: vec![n, n, 3],
+            points: c
+                .positions()
+                .iter()
+                .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])
+                .collect(),
+        }]
+    }
+
+    /// The default cloth flat on the table, the four fingertips pressing on it (the cloth
+    /// task before a pinch).
+    fn ceiling_world(hand: &Hand) -> Result<World> {
+        let scene = SceneSpec {
+            table: Some(Default::default()),
+            objects: Vec::new(),
+            thread: None,
+        };
+        let mut w = World::new(hand.clone(), &scene, Default::default())?;
+        let r = hand.spec().tip.radius;
+        w.place_palm(palm_down_at(hand, [0.0, 0.0], r - 0.0003));
+        let spec = ClothSpec::default();
+        let centre = Vector3::new(0.0, 0.0, 0.5 * spec.thickness);
+        w.set_cloth(Some(Cloth::new(spec, centre, 0.0)));
+        let z = grasp_height(hand);
+        w.place_actuators(&actuators_for_tips(hand, &ring(hand, 0.035, z)));
+        w.steps((0.5 / w.params().schedule.dt) as usize);
+        Ok(w)
+    }
+}
+
+fn cloth(w: &World) -> &Cloth {
+    w.cloth().expect("the cloth task has a cloth")
+}
+
+fn held_per_tip(c: &Cloth, fingers: usize) -> Vec<usize> {
+    let mut held = vec![0usize; fingers];
+    for a in c.attachments() {
+        held[a.tip] += 1;
+    }
+    held
+}
+
+/// Mean of a few particles around grid fraction (u, v) (a keypoint), m.
+pub fn keypoint(c: &Cloth, u: f64, v: f64) -> Vector3<f64> {
+    let n = c.spec.n;
+    let i = ((u * (n - 1) as f64).round() as usize).min(n - 1);
+    let j = ((v * (n - 1) as f64).round() as usize).min(n - 1);
+    // Midpoints fall between two particles when n is even: average the neighbours.
+    let i2 = if u == 0.5 { (n / 2 - 1, n / 2) } else { (i, i) };
+    let j2 = if v == 0.5 { (n / 2 - 1, n / 2) } else { (j, j) };
+    let x = c.positions();
+    let mut s = Vector3::zeros();
+    for ii in [i2.0, i2.1] {
+        for jj in [j2.0, j2.1] {
+            s += x[c.index(ii, jj)].cast::<f64>();
+        }
+    }
+    s / 4.0
+}
+
+/// The two grasp points of the current fold: the corners of the edge that moves.
+pub fn grasp_points(w: &World) -> [Vector3<f64>; 2] {
+    let c = cloth(w);
+    [keypoint(c, 0.0, 0.0), keypoint(c, 1.0, 0.0)]
+}
+
+impl ClothTask {
+    pub fn normalized_performance(&self, w: &World) -> f64 {
+        let p = fold_error(cloth(w).positions(), &self.rest, &self.mirror);
+        (p - self.p0) / (0.0 - self.p0)
     }
 }
 
 /// The palm pose at home for a config (over the cloth's nominal centre).
 pub fn palm_home(cfg: &ClothConfig) -> Isometry3<f64> {
-    palm_down_at(&cfg.hand, [0.0, 0.0], cfg.hover)
+    palm_down_at(&cfg.hand, [0.0, 0.0], cfg.task.hover)
 }

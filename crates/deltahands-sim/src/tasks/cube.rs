@@ -3,20 +3,24 @@
 //! A cube held by the fingers at the start of each episode is to be moved to a goal
 //! position and yaw. Goals are drawn the same way for every hand.
 
-use deltahands_core::{Error, Hand, Result};
+use deltahands_core::{Hand, Problem, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
 
-use crate::control::{ActionMode, Control};
 use crate::grasp::{actuators_for_tips, grasp_height, ring};
-use crate::scenes::{cube_on_table, CubeSpec, SQUEEZE};
-use crate::tasks::driver::{scrub, yaw_of, Driver};
-use crate::tasks::{StepOut, Task, TaskInfo};
-use crate::world::{rpy_rotation, PhysicsParams, Snapshot, World};
+use crate::scenes::{cube_on_table, cube_world, pinch_and_lift, CubeSpec, SQUEEZE};
+use crate::tasks::driver::yaw_of;
+use crate::tasks::{
+    check_fingers, Cx, Drawable, ObsWriter, Part, Score, Task, TaskConfig, TaskEnv, TaskInfo, Term,
+    Value, Wrist,
+};
+use crate::world::{rpy_rotation, World};
 
 /// Where an episode starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Start {
     /// The cube held by the fingers 20 mm above the table (default).
     Hand,
@@ -25,8 +29,9 @@ pub enum Start {
 }
 
 /// Reward coefficients (see the env docstring).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Reward {
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CubeReward {
     /// Weight of the position term `1 / (1 + d / 0.01 m)`.
     pub position: f64,
     /// Weight of the yaw term `1 / (1 + e / 0.1 rad)`.
@@ -37,11 +42,9 @@ pub struct Reward {
     pub success: f64,
     /// On a drop.
     pub drop: f64,
-    /// Times the squared norm of the action.
-    pub action: f64,
 }
 
-impl Default for Reward {
+impl Default for CubeReward {
     fn default() -> Self {
         Self {
             position: 1.0,
@@ -49,61 +52,48 @@ impl Default for Reward {
             within: 1.0,
             success: 10.0,
             drop: 10.0,
-            action: 0.01,
         }
     }
 }
 
-/// The task's configuration; every field has a documented default.
-#[derive(Debug, Clone)]
-pub struct CubeConfig {
-    pub hand: Hand,
-    pub control: Control,
-    pub action_mode: ActionMode,
+/// The cube task's own parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CubeParams {
+    /// The wrist moves the palm too: x, y, z velocity (up to 0.1 m/s) and yaw rate (up to
+    /// 1 rad/s), four more action values; the palm stays within 5 cm of home per axis.
     pub wrist: bool,
-    /// Include the privileged observation terms.
-    pub privileged: bool,
+    /// Where an episode starts: `hand` (pinched) or `table`.
     pub start: Start,
-    /// Control period, s (20 Hz).
-    pub control_dt: f64,
-    /// Time limit in control steps (5 s).
-    pub max_episode_steps: usize,
-    pub physics: PhysicsParams,
     /// Cube edge range, m.
     pub size: [f64; 2],
     /// Cube mass range, kg.
     pub mass: [f64; 2],
-    /// Cube friction range.
+    /// Cube friction coefficient range.
     pub friction: [f64; 2],
-    /// Goal offset: disc radius (m), height half-range (m), yaw half-range (rad).
+    /// Goal offset from the start: disc radius, m.
     pub goal_radius: f64,
+    /// Goal height half-range, m.
     pub goal_height: f64,
+    /// Goal yaw half-range, rad.
     pub goal_yaw: f64,
-    /// A goal is at least this far from the start: position (m) or yaw (rad).
+    /// A goal is at least this far from the start in position (m) or in yaw (rad).
     pub goal_min_position: f64,
     pub goal_min_yaw: f64,
-    /// Success thresholds: position (m), yaw (rad), held for this many steps.
+    /// Success thresholds: position error, m.
     pub success_position: f64,
+    /// Success thresholds: yaw error, rad.
     pub success_yaw: f64,
+    /// Steps the thresholds must hold for success.
     pub hold_steps: usize,
-    pub reward: Reward,
+    pub reward: CubeReward,
 }
 
-/// Height of the held cube's centre above its resting height, m.
-pub const LIFT: f64 = 0.02;
-
-impl CubeConfig {
-    pub fn new(hand: Hand) -> CubeConfig {
-        CubeConfig {
-            hand,
-            control: Control::Actuators,
-            action_mode: ActionMode::Absolute,
+impl Default for CubeParams {
+    fn default() -> Self {
+        Self {
             wrist: false,
-            privileged: true,
             start: Start::Hand,
-            control_dt: 0.05,
-            max_episode_steps: 100,
-            physics: PhysicsParams::default(),
             size: [0.028, 0.032],
             mass: [0.020, 0.040],
             friction: [0.4, 0.8],
@@ -115,75 +105,24 @@ impl CubeConfig {
             success_position: 0.005,
             success_yaw: 0.1,
             hold_steps: 5,
-            reward: Reward::default(),
-        }
-    }
-
-    pub fn physics_steps(&self) -> usize {
-        (self.control_dt / self.physics.schedule.dt)
-            .round()
-            .max(1.0) as usize
-    }
-
-    fn check(&self) -> Result<()> {
-        let mut p = Vec::new();
-        let range = |p: &mut Vec<deltahands_core::Problem>, name: &str, r: [f64; 2], lo: f64| {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] > lo && r[0] <= r[1]) {
-                p.push(deltahands_core::Problem::new(
-                    name,
-                    format!("need finite {lo} < low <= high, got {r:?}"),
-                ));
-            }
-        };
-        range(&mut p, "size", self.size, 0.0);
-        range(&mut p, "mass", self.mass, 0.0);
-        range(&mut p, "friction", self.friction, -1e-12);
-        if self.max_episode_steps == 0 {
-            p.push(deltahands_core::Problem::new(
-                "max_episode_steps",
-                "must be >= 1",
-            ));
-        }
-        if self.control_dt.is_nan() || self.control_dt < self.physics.schedule.dt {
-            p.push(deltahands_core::Problem::new(
-                "control_dt",
-                "must be at least the physics step",
-            ));
-        }
-        if self.hand.num_fingers() < 2 {
-            p.push(deltahands_core::Problem::new(
-                "hand",
-                "the cube task needs at least 2 fingers",
-            ));
-        }
-        if p.is_empty() {
-            Ok(())
-        } else {
-            Err(Error::Config(p))
+            reward: CubeReward::default(),
         }
     }
 }
 
-/// Named slices of the observation vector, in order: (name, size, privileged).
-pub fn observation_layout(cfg: &CubeConfig) -> Vec<(&'static str, usize, bool)> {
-    let mut v = Driver::hand_layout(&cfg.hand, cfg.wrist);
-    v.push(("goal", 5, false));
-    if cfg.privileged {
-        v.extend(Driver::tips_layout(&cfg.hand));
-        v.extend([
-            ("cube_pose", 7, true),
-            ("cube_velocity", 6, true),
-            ("goal_error", 4, true),
-        ]);
-    }
-    v
-}
+/// The cube task's configuration.
+pub type CubeConfig = TaskConfig<CubeParams>;
+/// One cube world.
+pub type CubeEnv = TaskEnv<CubeTask>;
 
-/// What one step reports besides observation and reward.
+/// Height of the held cube's centre above its resting height, m.
+pub const LIFT: f64 = 0.02;
+/// The default time limit, env steps (5 s at 20 Hz).
+pub const TIME_LIMIT: usize = 100;
+
+/// What one step reports besides observation, reward and `is_success`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepInfo {
-    pub is_success: bool,
-    pub physics_error: bool,
+pub struct CubeInfo {
     pub dropped: bool,
     /// Position error to the goal, m.
     pub goal_distance: f64,
@@ -191,35 +130,25 @@ pub struct StepInfo {
     pub yaw_error: f64,
 }
 
-impl TaskInfo for StepInfo {
-    const FLAGS: &'static [&'static str] = &["is_success", "physics_error", "dropped"];
+impl TaskInfo for CubeInfo {
+    const FLAGS: &'static [&'static str] = &["dropped"];
     const VALUES: &'static [&'static str] = &["goal_distance", "yaw_error"];
-    fn flag(&self, k: usize) -> bool {
-        [self.is_success, self.physics_error, self.dropped][k]
+    fn flag(&self, _k: usize) -> bool {
+        self.dropped
     }
     fn value(&self, k: usize) -> f64 {
         [self.goal_distance, self.yaw_error][k]
     }
-    fn set_physics_error(&mut self) {
-        self.physics_error = true;
-    }
 }
 
-/// One cube world with its task state. The batch env is a vector of these.
-pub struct CubeEnv {
-    cfg: std::sync::Arc<CubeConfig>,
-    driver: Driver,
-    world: World,
-    base: Snapshot,
-    rng: Pcg64,
+/// The cube task's state: the episode's goal and the cube.
+pub struct CubeTask {
     goal_pos: Vector3<f64>,
     goal_yaw: f64,
     start_pos: Vector3<f64>,
     cube_half: f64,
-    steps: usize,
     held: usize,
     palm_home: Isometry3<f64>,
-    obs_dim: usize,
 }
 
 /// Wrap an angle to the cube's quarter-turn symmetry, in [-pi/4, pi/4).
@@ -228,107 +157,89 @@ fn wrap_quarter(a: f64) -> f64 {
     (a + 0.5 * q).rem_euclid(q) - 0.5 * q
 }
 
-impl Task for CubeEnv {
-    type Config = CubeConfig;
-    type Info = StepInfo;
+impl Task for CubeTask {
+    type Params = CubeParams;
+    type Info = CubeInfo;
+    const NAME: &'static str = "cube";
+    const ID: &'static str = "DeltaHands/CubeReposition-v0";
 
-    fn new(cfg: std::sync::Arc<CubeConfig>) -> Result<CubeEnv> {
-        cfg.check()?;
-        let driver = Driver::new(&cfg.hand, cfg.control.clone(), cfg.action_mode, cfg.wrist)?;
-        let half = 0.25 * (cfg.size[0] + cfg.size[1]);
+    fn check(cfg: &CubeConfig, p: &mut Vec<Problem>) {
+        let t = &cfg.task;
+        let range = |p: &mut Vec<Problem>, name: &str, r: [f64; 2], lo: f64| {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] > lo && r[0] <= r[1]) {
+                p.push(Problem::new(
+                    name,
+                    format!("need finite {lo} < low <= high, got {r:?}"),
+                ));
+            }
+        };
+        range(p, "size", t.size, 0.0);
+        range(p, "mass", t.mass, 0.0);
+        range(p, "friction", t.friction, -1e-12);
+        check_fingers(p, &cfg.hand, "cube", 2, "");
+    }
+
+    fn wrist(cfg: &CubeConfig) -> Wrist {
+        Wrist::optional(cfg.task.wrist)
+    }
+
+    fn default_time_limit(_cfg: &CubeConfig) -> usize {
+        TIME_LIMIT
+    }
+
+    fn terms(_cfg: &CubeConfig) -> Vec<Term> {
+        vec![
+            Term::public("goal", 5),
+            Term::privileged("cube_pose", 7),
+            Term::privileged("cube_velocity", 6),
+            Term::privileged("goal_error", 4),
+        ]
+    }
+
+    fn build(cfg: &CubeConfig) -> Result<(World, CubeTask)> {
+        let t = &cfg.task;
+        let half = 0.25 * (t.size[0] + t.size[1]);
         let scene = cube_on_table(CubeSpec {
             size: 2.0 * half,
-            mass: 0.5 * (cfg.mass[0] + cfg.mass[1]),
-            friction: 0.5 * (cfg.friction[0] + cfg.friction[1]),
+            mass: 0.5 * (t.mass[0] + t.mass[1]),
+            friction: 0.5 * (t.friction[0] + t.friction[1]),
         });
-        let mut world = World::new(cfg.hand.clone(), &scene, cfg.physics)?;
-        let lift = if cfg.start == Start::Hand { LIFT } else { 0.0 };
+        let mut world = World::new(cfg.hand.clone(), &scene, cfg.common.physics)?;
+        let lift = if t.start == Start::Hand { LIFT } else { 0.0 };
         let palm_home = Isometry3::from_parts(
             Translation3::new(0.0, 0.0, half + lift + grasp_height(&cfg.hand)),
             rpy_rotation([std::f64::consts::PI, 0.0, 0.0]),
         );
         world.place_palm(palm_home);
-        let base = world.snapshot();
-        let obs_dim = observation_layout(&cfg).iter().map(|t| t.1).sum();
-        Ok(CubeEnv {
-            driver,
+        Ok((
             world,
-            base,
-            rng: Pcg64::seed_from_u64(0),
-            goal_pos: Vector3::zeros(),
-            goal_yaw: 0.0,
-            start_pos: Vector3::zeros(),
-            cube_half: half,
-            steps: 0,
-            held: 0,
-            palm_home,
-            obs_dim,
-            cfg,
-        })
+            CubeTask {
+                goal_pos: Vector3::zeros(),
+                goal_yaw: 0.0,
+                start_pos: Vector3::zeros(),
+                cube_half: half,
+                held: 0,
+                palm_home,
+            },
+        ))
     }
 
-    fn obs_dim(&self) -> usize {
-        self.obs_dim
-    }
-    fn action_dim(&self) -> usize {
-        self.driver.dim()
-    }
-    fn world(&self) -> &World {
-        &self.world
-    }
-
-    fn seed(&mut self, seed: u64) {
-        self.rng = Pcg64::seed_from_u64(seed);
-    }
-
-    fn inject_fault(&mut self) {
-        self.driver.inject_fault();
-    }
-
-    fn reset(&mut self, obs: &mut [f32]) {
-        self.reset_episode(obs)
-    }
-
-    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> StepOut<StepInfo> {
-        self.step_episode(action, obs)
-    }
-}
-
-impl CubeEnv {
-    pub fn config(&self) -> &CubeConfig {
-        &self.cfg
-    }
-    pub fn goal(&self) -> (Vector3<f64>, f64) {
-        (self.goal_pos, self.goal_yaw)
-    }
-    pub fn cube_half(&self) -> f64 {
-        self.cube_half
-    }
-
-    fn tip_targets_world(&self, rho: f64) -> Vec<Vector3<f64>> {
-        let z = grasp_height(&self.cfg.hand);
-        ring(&self.cfg.hand, rho, z)
-            .iter()
-            .map(|t| (self.palm_home * nalgebra::Point3::from(*t)).coords)
-            .collect()
-    }
-
-    fn reset_episode(&mut self, obs: &mut [f32]) {
-        let cfg = self.cfg.clone();
-        self.world.restore(&self.base);
-        let size = self.rng.random_range(cfg.size[0]..=cfg.size[1]);
-        let mass = self.rng.random_range(cfg.mass[0]..=cfg.mass[1]);
-        let friction = self.rng.random_range(cfg.friction[0]..=cfg.friction[1]);
+    fn reset(&mut self, cx: &mut Cx<CubeParams>, rng: &mut Pcg64) {
+        let cfg = cx.cfg.clone();
+        let t = &cfg.task;
+        let size = rng.random_range(t.size[0]..=t.size[1]);
+        let mass = rng.random_range(t.mass[0]..=t.mass[1]);
+        let friction = rng.random_range(t.friction[0]..=t.friction[1]);
         let half = 0.5 * size;
         self.cube_half = half;
-        self.world
+        cx.world
             .set_object_box(0, Vector3::repeat(half), mass, friction);
         let jitter_xy = Vector3::new(
-            self.rng.random_range(-0.001..=0.001),
-            self.rng.random_range(-0.001..=0.001),
+            rng.random_range(-0.001..=0.001),
+            rng.random_range(-0.001..=0.001),
             0.0,
         );
-        let yaw = std::f64::consts::FRAC_PI_4 + self.rng.random_range(-0.05..=0.05);
+        let yaw = std::f64::consts::FRAC_PI_4 + rng.random_range(-0.05..=0.05);
         let r = cfg.hand.spec().tip.radius;
         let z = grasp_height(&cfg.hand);
         let palm_z = self.palm_home.translation.z;
@@ -337,144 +248,171 @@ impl CubeEnv {
             Translation3::from(Vector3::new(0.0, 0.0, centre_z) + jitter_xy),
             UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
         );
-        self.driver.place_palm(&mut self.world, self.palm_home);
-        match cfg.start {
+        cx.driver.place_palm(&mut cx.world, self.palm_home);
+        match t.start {
             Start::Hand => {
-                self.world.place_object(0, cube);
-                let touch = self.tip_targets_world(half + r);
+                cx.world.place_object(0, cube);
+                let touch = self.tip_targets_world(&cfg.hand, half + r);
                 let pinch = actuators_for_tips(&cfg.hand, &ring(&cfg.hand, half + r - SQUEEZE, z));
-                self.world.place_grasp(&pinch, &touch);
+                cx.world.place_grasp(&pinch, &touch);
             }
             Start::Table => {
                 let on_table = Isometry3::from_parts(
                     Translation3::new(jitter_xy.x, jitter_xy.y, half),
                     cube.rotation,
                 );
-                self.world.place_object(0, on_table);
+                cx.world.place_object(0, on_table);
                 let open = actuators_for_tips(
                     &cfg.hand,
                     &ring(&cfg.hand, half + r + crate::scenes::OPEN_GAP, z),
                 );
-                self.world.place_actuators(&open);
+                cx.world.place_actuators(&open);
             }
         }
         // Two physics steps let the loaded grasp settle before the episode starts.
-        self.world.steps(2);
-        let start = self.world.object_pose(0);
+        cx.world.steps(2);
+        let start = cx.world.object_pose(0);
         self.start_pos = start.translation.vector;
         let start_yaw = yaw_of(&start.rotation);
         loop {
-            let a = self.rng.random_range(0.0..std::f64::consts::TAU);
-            let rr = cfg.goal_radius * self.rng.random_range(0.0f64..=1.0).sqrt();
-            let dz = self.rng.random_range(-cfg.goal_height..=cfg.goal_height);
-            let dyaw = self.rng.random_range(-cfg.goal_yaw..=cfg.goal_yaw);
+            let a = rng.random_range(0.0..std::f64::consts::TAU);
+            let rr = t.goal_radius * rng.random_range(0.0f64..=1.0).sqrt();
+            let dz = rng.random_range(-t.goal_height..=t.goal_height);
+            let dyaw = rng.random_range(-t.goal_yaw..=t.goal_yaw);
             let d = Vector3::new(rr * a.cos(), rr * a.sin(), dz);
-            if d.norm() >= cfg.goal_min_position || dyaw.abs() >= cfg.goal_min_yaw {
+            if d.norm() >= t.goal_min_position || dyaw.abs() >= t.goal_min_yaw {
                 self.goal_pos = self.start_pos + d;
                 self.goal_yaw = start_yaw + dyaw;
                 break;
             }
         }
-        self.driver.start(&self.world);
-        self.steps = 0;
         self.held = 0;
-        self.write_obs(obs);
     }
 
-    fn errors(&self) -> (Vector3<f64>, f64) {
-        let p = self.world.object_pose(0);
-        let e = self.goal_pos - p.translation.vector;
-        let yaw = wrap_quarter(self.goal_yaw - yaw_of(&p.rotation));
-        (e, yaw)
-    }
-
-    fn step_episode(&mut self, action: &[f32], obs: &mut [f32]) -> StepOut<StepInfo> {
-        let cfg = self.cfg.clone();
-        let failed = self
-            .driver
-            .step(&mut self.world, action, cfg.control_dt, cfg.physics_steps());
-        self.steps += 1;
-        let mut out = StepOut::<StepInfo>::default();
-        if failed {
-            out.truncated = true;
-            out.info.physics_error = true;
-            self.write_obs(obs);
-            scrub(obs);
-            return out;
-        }
-        let (e, yaw) = self.errors();
+    fn score(&mut self, cx: &Cx<CubeParams>) -> Score<CubeInfo> {
+        let t = &cx.cfg.task;
+        let (e, yaw) = self.errors(&cx.world);
         let d = e.norm();
+        let mut out = Score::<CubeInfo>::default();
         out.info.goal_distance = d;
         out.info.yaw_error = yaw.abs();
-        let within = d < cfg.success_position && yaw.abs() < cfg.success_yaw;
+        let within = d < t.success_position && yaw.abs() < t.success_yaw;
         self.held = if within { self.held + 1 } else { 0 };
-        let p = self.world.object_pose(0).translation.vector;
+        let p = cx.world.object_pose(0).translation.vector;
         let dropped =
             p.z < self.start_pos.z - 0.015 || (p.xy() - self.start_pos.xy()).norm() > 0.03;
-        let rw = cfg.reward;
-        let a2: f64 = action.iter().map(|a| (*a as f64).powi(2)).sum();
+        let rw = t.reward;
         // Positive shaping (in the style of IsaacGymEnvs' 1 / (d_rot + 0.1)): each error
         // term gives up to 1 per step, so ending an episode early by dropping the cube
         // never pays, and since success does not end the episode, staying at the goal does.
-        let mut r =
-            rw.position / (1.0 + d / 0.01) + rw.yaw / (1.0 + yaw.abs() / 0.1) - rw.action * a2;
+        let mut r = rw.position / (1.0 + d / 0.01) + rw.yaw / (1.0 + yaw.abs() / 0.1);
         if within {
             r += rw.within;
         }
         // Success does not end the episode: the policy is rewarded for holding the cube at
         // the goal until the time limit, and `is_success` reports whether it is held there.
-        if self.held >= cfg.hold_steps {
-            if self.held == cfg.hold_steps {
+        if self.held >= t.hold_steps {
+            if self.held == t.hold_steps {
                 r += rw.success;
             }
-            out.info.is_success = true;
+            out.success = true;
         }
         if dropped {
             r -= rw.drop;
             out.info.dropped = true;
             out.terminated = true;
         }
-        if !out.terminated && self.steps >= cfg.max_episode_steps {
-            out.truncated = true;
-        }
         out.reward = r;
-        self.write_obs(obs);
         out
     }
 
-    fn write_obs(&self, obs: &mut [f32]) {
-        let w = &self.world;
-        let mut i = 0;
-        let mut put = |v: f64| {
-            obs[i] = v as f32;
-            i += 1;
-        };
-        self.driver.write_hand(w, &mut put);
-        for v in self.goal_pos.iter() {
-            put(*v);
+    fn observe(&self, cx: &Cx<CubeParams>, part: Part, w: &mut ObsWriter) {
+        match part {
+            Part::Public => {
+                w.term("goal");
+                w.put_all(self.goal_pos.iter().copied());
+                w.put(self.goal_yaw.cos());
+                w.put(self.goal_yaw.sin());
+            }
+            Part::Privileged => {
+                let p = cx.world.object_pose(0);
+                w.term("cube_pose");
+                w.put_all(p.translation.vector.iter().copied());
+                let q = p.rotation.quaternion();
+                w.put_all([q.w, q.i, q.j, q.k]);
+                w.term("cube_velocity");
+                let (lv, av) = cx.world.object_velocity(0);
+                w.put_all(lv.iter().chain(av.iter()).copied());
+                w.term("goal_error");
+                let (e, yaw) = self.errors(&cx.world);
+                w.put_all(e.iter().copied());
+                w.put(yaw);
+            }
         }
-        put(self.goal_yaw.cos());
-        put(self.goal_yaw.sin());
-        if self.cfg.privileged {
-            Driver::write_tips(w, &mut put);
-            let p = w.object_pose(0);
-            for v in p.translation.vector.iter() {
-                put(*v);
-            }
-            let q = p.rotation.quaternion();
-            for v in [q.w, q.i, q.j, q.k] {
-                put(v);
-            }
-            let (lv, av) = w.object_velocity(0);
-            for v in lv.iter().chain(av.iter()) {
-                put(*v);
-            }
-            let (e, yaw) = self.errors();
-            for v in e.iter() {
-                put(*v);
-            }
-            put(yaw);
-        }
-        debug_assert_eq!(i, self.obs_dim);
+    }
+
+    fn state(&self, cx: &Cx<CubeParams>) -> Vec<(&'static str, Value)> {
+        vec![
+            ("goal", Value::Floats(self.goal_pos.as_slice().to_vec())),
+            ("goal_yaw", Value::Float(self.goal_yaw)),
+            ("cube_half", Value::Float(self.cube_half)),
+            (
+                "palm",
+                Value::Floats(cx.world.palm_pose().translation.vector.as_slice().to_vec()),
+            ),
+        ]
+    }
+
+    fn draw(&self, cx: &Cx<CubeParams>) -> Vec<Drawable> {
+        let h = self.cube_half;
+        let goal = Isometry3::from_parts(
+            Translation3::from(self.goal_pos),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, self.goal_yaw),
+        );
+        vec![
+            Drawable::Box {
+                pose: cx.world.object_pose(0),
+                half: [h; 3],
+                colour: [200, 60, 50],
+                wire: false,
+            },
+            Drawable::Box {
+                pose: goal,
+                half: [h; 3],
+                colour: [20, 170, 60],
+                wire: true,
+            },
+        ]
+    }
+
+    /// The hand pinching the cube lifted 1 cm off the table (as the `cube` criterion bench).
+    fn ceiling_world(hand: &Hand) -> Result<World> {
+        let mut w = cube_world(hand.clone(), CubeSpec::default(), Default::default())?;
+        pinch_and_lift(&mut w, CubeSpec::default(), 0.01);
+        Ok(w)
+    }
+}
+
+impl CubeTask {
+    pub fn goal(&self) -> (Vector3<f64>, f64) {
+        (self.goal_pos, self.goal_yaw)
+    }
+    pub fn cube_half(&self) -> f64 {
+        self.cube_half
+    }
+
+    fn tip_targets_world(&self, hand: &Hand, rho: f64) -> Vec<Vector3<f64>> {
+        let z = grasp_height(hand);
+        ring(hand, rho, z)
+            .iter()
+            .map(|t| (self.palm_home * nalgebra::Point3::from(*t)).coords)
+            .collect()
+    }
+
+    fn errors(&self, world: &World) -> (Vector3<f64>, f64) {
+        let p = world.object_pose(0);
+        let e = self.goal_pos - p.translation.vector;
+        let yaw = wrap_quarter(self.goal_yaw - yaw_of(&p.rotation));
+        (e, yaw)
     }
 }

@@ -5,6 +5,7 @@
 use deltahands_core::{Hand, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
+use super::{ObsWriter, Term, Wrist};
 use crate::control::{ActionMap, ActionMode, Control, DELTA_SCALE, WRIST_SPEED, WRIST_YAW_RATE};
 use crate::World;
 
@@ -33,15 +34,23 @@ pub fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
 }
 
 impl Driver {
-    pub fn new(hand: &Hand, control: Control, mode: ActionMode, wrist: bool) -> Result<Driver> {
-        let map = ActionMap::new(hand, control, mode, wrist)?;
+    pub fn new(hand: &Hand, control: Control, mode: ActionMode, wrist: Wrist) -> Result<Driver> {
+        let on = wrist != Wrist::Off;
+        let mut map = ActionMap::new(hand, control, mode, on)?;
+        let (low, high) = match wrist {
+            Wrist::Off => ([-WRIST_RANGE; 3], [WRIST_RANGE; 3]),
+            Wrist::On { yaw, low, high } => {
+                map.wrist_yaw = yaw;
+                (low, high)
+            }
+        };
         let m = hand.num_actuators();
         Ok(Driver {
             map,
             mode,
-            wrist,
-            wrist_low: [-WRIST_RANGE; 3],
-            wrist_high: [WRIST_RANGE; 3],
+            wrist: on,
+            wrist_low: low,
+            wrist_high: high,
             target: Vec::new(),
             act_buf: vec![0.0; m],
             prev_act: vec![0.0; m],
@@ -49,24 +58,6 @@ impl Driver {
             wrist_pose: Isometry3::identity(),
             fault_next_step: false,
         })
-    }
-
-    /// Per-axis range of the wrist about home, m (default 5 cm each way).
-    pub fn set_wrist_range(&mut self, range: [f64; 3]) {
-        self.wrist_low = range.map(|r| -r);
-        self.wrist_high = range;
-    }
-
-    /// Per-axis offsets from home the wrist may reach, m: `low` up to `high`.
-    pub fn set_wrist_limits(&mut self, low: [f64; 3], high: [f64; 3]) {
-        self.wrist_low = low;
-        self.wrist_high = high;
-    }
-
-    /// Drop the wrist's yaw from the action (x, y, z only).
-    pub fn without_wrist_yaw(mut self) -> Driver {
-        self.map.wrist_yaw = false;
-        self
     }
 
     pub fn dim(&self) -> usize {
@@ -162,57 +153,53 @@ impl Driver {
 
     /// The hand's observation terms: actuator positions and targets, then the palm pose
     /// (position, cos and sin of yaw) when the wrist moves.
-    pub fn write_hand(&self, world: &World, put: &mut impl FnMut(f64)) {
-        for a in world.actuator_positions() {
-            put(a);
-        }
-        for a in world.actuator_targets() {
-            put(a);
-        }
+    pub fn write_hand(&self, world: &World, w: &mut ObsWriter) {
+        w.term("actuator_positions");
+        w.put_all(world.actuator_positions());
+        w.term("actuator_targets");
+        w.put_all(world.actuator_targets());
         if self.wrist {
+            w.term("palm_pose");
             let p = world.palm_pose();
-            for v in p.translation.vector.iter() {
-                put(*v);
-            }
+            w.put_all(p.translation.vector.iter().copied());
             let y = yaw_of(&p.rotation);
-            put(y.cos());
-            put(y.sin());
+            w.put(y.cos());
+            w.put(y.sin());
         }
     }
 
     /// Privileged fingertip terms: positions (3 per finger, m) then contact forces (N).
-    pub fn write_tips(world: &World, put: &mut impl FnMut(f64)) {
+    pub fn write_tips(world: &World, w: &mut ObsWriter) {
         let n = world.hand().num_fingers();
+        w.term("fingertip_positions");
         for k in 0..n {
-            for v in world.tip_position(k).iter() {
-                put(*v);
-            }
+            w.put_all(world.tip_position(k).iter().copied());
         }
+        w.term("fingertip_forces");
         for k in 0..n {
-            for v in world.tip_force(k).iter() {
-                put(*v);
-            }
+            w.put_all(world.tip_force(k).iter().copied());
         }
     }
 
     /// The hand's layout terms, in the order [`Driver::write_hand`] writes them.
-    pub fn hand_layout(hand: &Hand, wrist: bool) -> Vec<(&'static str, usize, bool)> {
+    pub fn hand_layout(hand: &Hand, wrist: Wrist) -> Vec<Term> {
         let m = hand.num_actuators();
         let mut v = vec![
-            ("actuator_positions", m, false),
-            ("actuator_targets", m, false),
+            Term::public("actuator_positions", m),
+            Term::public("actuator_targets", m),
         ];
-        if wrist {
-            v.push(("palm_pose", 5, false));
+        if wrist != Wrist::Off {
+            v.push(Term::public("palm_pose", 5));
         }
         v
     }
 
-    pub fn tips_layout(hand: &Hand) -> [(&'static str, usize, bool); 2] {
+    /// The fingertips' privileged terms, in the order [`Driver::write_tips`] writes them.
+    pub fn tips_layout(hand: &Hand) -> [Term; 2] {
         let n = hand.num_fingers();
         [
-            ("fingertip_positions", 3 * n, true),
-            ("fingertip_forces", 3 * n, true),
+            Term::privileged("fingertip_positions", 3 * n),
+            Term::privileged("fingertip_forces", 3 * n),
         ]
     }
 }

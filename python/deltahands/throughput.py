@@ -1,4 +1,4 @@
-"""Env throughput: ``python -m deltahands.bench [--task cube|cap] [--quick]``.
+"""Env throughput: ``python -m deltahands.throughput [--task NAME] [--quick]``.
 
 For 1, 16, 64 and 256 envs on 1 thread and on all threads, the task's env steps/s with
 uniform random actions (absolute targets: the worst case), policy-like actions (delta mode,
@@ -19,27 +19,8 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from . import _native
+from . import _native, tasks
 from .hands import resolve_hand
-
-
-ENV_IDS = {"cube": "DeltaHands/CubeReposition-v0", "cap": "DeltaHands/CapTwist-v0", "cloth": "DeltaHands/ClothFold-v0"}
-
-
-def _hold(env, task):
-    """Actions that hold the task's object as the ceiling's scene does."""
-    m = env.unwrapped.hand.num_actuators
-    stroke = env.unwrapped.hand.actuator_stroke
-    if task == "cube":
-        return lambda o: (2 * o[:, :m] / stroke - 1).astype(np.float32)
-    if task == "cloth":
-        # The fingertips pressing on the cloth (the ceiling's scene): hold the actuators,
-        # lower the wrist.
-        return lambda o: np.concatenate([2 * o[:, :m] / stroke - 1, np.tile([0.0, 0.0, -1.0], (o.shape[0], 1))], 1).astype(np.float32)
-    from .policies import CapScriptedPolicy
-
-    close = CapScriptedPolicy(env)._command(0)
-    return lambda o: np.tile(close, (o.shape[0], 1))
 
 
 def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9", actions: str = "random", task: str = "cube") -> float:
@@ -48,10 +29,11 @@ def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "pap
     configs sends: delta actions, Gaussian with std exp(-1)), or `"hold"` (the object held as
     in the physics-only ceiling's scene: the cube in its reset grasp, the cap pinched)."""
     mode = "delta" if actions == "policy" else "absolute"
-    env = gym.make_vec(ENV_IDS[task], num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads, action_mode=mode)
+    entry = tasks.get(task)
+    env = gym.make_vec(entry.id, num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads, action_mode=mode)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
-    hold = _hold(env, task)
+    hold = entry.hold(env)
     if actions == "policy":
         acts = [np.clip(rng.normal(0, np.exp(-1), env.action_space.shape), -1, 1).astype(np.float32) for _ in range(16)]
     else:
@@ -78,7 +60,7 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000, task: str = "cube"):
     from .sb3 import make_vec_env
 
     torch.set_num_threads(1)
-    real = make_vec_env(ENV_IDS[task], num_envs=num_envs, seed=0)
+    real = make_vec_env(tasks.get(task).id, num_envs=num_envs, seed=0)
 
     class Free(VecEnv):
         def __init__(self, like):
@@ -122,8 +104,8 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000, task: str = "cube"):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m deltahands.bench")
-    p.add_argument("--task", default="cube", choices=sorted(ENV_IDS), help="the task (default cube)")
+    p = argparse.ArgumentParser(prog="python -m deltahands.throughput")
+    p.add_argument("--task", default="cube", choices=tasks.names(), help="the task (default cube)")
     p.add_argument("--quick", action="store_true", help="shorter runs (CI)")
     p.add_argument("--no-ppo", action="store_true", help="skip the PPO comparison")
     args = p.parse_args(argv)
