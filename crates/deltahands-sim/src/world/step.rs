@@ -1,0 +1,192 @@
+//! The physics step: actuators and compliance springs, the palm's motion, rapier's
+//! step, the cloth after it, and the checks that stop a world gone wrong.
+
+use nalgebra::{Isometry3, Translation3, Vector3};
+use rapier3d::prelude::*;
+
+use super::World;
+use crate::cloth::TipMotion;
+use crate::convert;
+
+impl World {
+    /// Point each fingertip's joint motors at FK(measured actuators) with the compliance
+    /// of that configuration.
+    pub(super) fn update_fingers(&mut self) {
+        let a = self.actuator_positions();
+        let zeta = self.params.compliance.damping_ratio;
+        let mass = self.params.tip_mass;
+        for k in 0..self.hand.num_fingers() {
+            let target = self.fk_local(k, &a);
+            let c = self.compliance(k);
+            let joint = self
+                .s
+                .joints
+                .get_mut(self.h.joints[k], false)
+                .expect("joint");
+            let axes = [JointAxis::LinX, JointAxis::LinY, JointAxis::LinZ];
+            for (i, axis) in axes.into_iter().enumerate() {
+                let kk = c.axes[i];
+                let d = 2.0 * zeta * (kk * mass).sqrt();
+                joint
+                    .data
+                    .set_motor_position(axis, target[i] as f32, kk as f32, d as f32);
+                let limit = if i < 2 {
+                    c.lateral_limit
+                } else {
+                    f64::from(f32::MAX)
+                };
+                joint.data.set_motor_max_force(axis, limit as f32);
+            }
+            // Tilt: the angular axes are locked softly; rapier's softness is a spring of
+            // natural frequency sqrt(k / I) on the tip's inertia about the platform centre.
+            let freq = (c.tilt / self.tip_inertia).sqrt() / std::f64::consts::TAU;
+            joint.data.softness = SpringCoefficients::new(freq as f32, zeta.max(0.05) as f32);
+        }
+    }
+
+    fn move_palm(&mut self, dt: f64) {
+        let cur = self.s.palm;
+        let tgt = self.s.palm_target;
+        if cur == tgt {
+            self.s.bodies[self.h.palm].set_next_kinematic_position(convert::pose(&cur));
+            return;
+        }
+        let dp = tgt.translation.vector - cur.translation.vector;
+        let max = self.params.palm_max_speed * dt;
+        let step = if dp.norm() > max {
+            dp * (max / dp.norm())
+        } else {
+            dp
+        };
+        let dq = tgt.rotation * cur.rotation.inverse();
+        let angle = dq.angle();
+        let amax = self.params.palm_max_angular_speed * dt;
+        let rot = if angle > amax {
+            cur.rotation.slerp(&tgt.rotation, amax / angle)
+        } else {
+            tgt.rotation
+        };
+        let next = Isometry3::from_parts(Translation3::from(cur.translation.vector + step), rot);
+        self.s.palm = next;
+        self.s.bodies[self.h.palm].set_next_kinematic_position(convert::pose(&next));
+    }
+
+    /// One physics step of `schedule.dt`.
+    pub fn step(&mut self) {
+        if self.s.error.is_some() {
+            return;
+        }
+        let _ftz = crate::denormals::FlushGuard::new();
+        let dt = self.params.schedule.dt;
+        let stroke = self.hand.actuator_stroke();
+        for (a, s) in self.s.actuators.iter_mut().zip(stroke) {
+            a.step(&self.params.actuator, *s, dt);
+        }
+        self.update_fingers();
+        self.move_palm(dt);
+        self.drive_thread();
+        let cloth_starts: Vec<Vector3<f64>> = if self.s.cloth.is_some() {
+            (0..self.hand.num_fingers())
+                .map(|k| self.tip_position(k))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let gravity = Vector::new(0.0, 0.0, -self.params.gravity as f32);
+        let s = &mut self.s;
+        self.pipeline.step(
+            gravity,
+            &self.integration,
+            &mut s.islands,
+            &mut s.broad_phase,
+            &mut s.narrow_phase,
+            &mut s.bodies,
+            &mut s.colliders,
+            &mut s.joints,
+            &mut s.multibody,
+            &mut s.soft,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        s.time += dt;
+        // External pushes (tests, experiments) last one step: rapier keeps user forces
+        // until they are reset.
+        for &b in self.h.tips.iter().chain(&self.h.objects) {
+            let body = &mut s.bodies[b];
+            body.reset_forces(false);
+            body.reset_torques(false);
+        }
+        self.track_thread(dt);
+        // With a cloth, the same pass over the tips' contacts gives each tip's squeeze: its
+        // normal force against the table or another tip.
+        let radius = self.hand.spec().tip.radius;
+        let mut motions: Vec<TipMotion> = cloth_starts
+            .iter()
+            .enumerate()
+            .map(|(k, &start)| TipMotion {
+                start,
+                end: self.tip_position(k),
+                radius,
+                table_force: 0.0,
+                tip_force: None,
+            })
+            .collect();
+        self.read_tip_contacts(dt, &mut motions);
+        // The cloth follows rapier's step: each fingertip sphere sweeps from where it was to
+        // where it is now.
+        let g = self.params.gravity;
+        if let Some(cloth) = self.s.cloth.as_mut() {
+            cloth.step(dt, g, &motions);
+        }
+        self.steps_since_sense += 1;
+        self.check();
+    }
+
+    /// `n` physics steps; the contact forces reported afterwards are their mean.
+    pub fn steps(&mut self, n: usize) {
+        for f in &mut self.force_acc {
+            *f = Vector3::zeros();
+        }
+        self.steps_since_sense = 0;
+        for _ in 0..n {
+            self.step();
+        }
+        let d = self.steps_since_sense.max(1) as f64;
+        for (o, f) in self.s.tip_force.iter_mut().zip(&self.force_acc) {
+            *o = f / d;
+        }
+    }
+
+    fn check(&mut self) {
+        if !self.pipeline.quarantine().is_empty() {
+            self.s.error = Some("rapier quarantined a body whose state went non-finite".into());
+            return;
+        }
+        let palm = self.s.palm.translation.vector;
+        let limit = self.params.escape_distance;
+        if let Some(c) = &self.s.cloth {
+            if !c.is_finite() {
+                self.s.error = Some("non-finite cloth state".into());
+                return;
+            }
+        }
+        for &b in self.h.tips.iter().chain(&self.h.objects) {
+            let body = &self.s.bodies[b];
+            let p = convert::na(body.translation());
+            let v = convert::na(body.linvel());
+            if !p.iter().chain(v.iter()).all(|x| x.is_finite()) {
+                self.s.error = Some("non-finite body state".into());
+                return;
+            }
+            if (p - palm).norm() > limit {
+                self.s.error = Some(format!(
+                    "a body escaped {limit} m from the palm (at {:.3?} m, speed {:.2} m/s)",
+                    p.as_slice(),
+                    v.norm()
+                ));
+                return;
+            }
+        }
+    }
+}
