@@ -1,0 +1,90 @@
+//! A rapier3d world holding one DeltaHand, a table and objects.
+//!
+//! The palm is a kinematic body at the mount pose, moved toward a commanded pose at
+//! bounded speed (as a robot arm would carry it). Each fingertip is a dynamic body (the
+//! platform plus the TPU tip, a sphere at the tip offset) tied to the palm by a
+//! six-axis joint whose motors are the finger's compliance: per finger-frame axis a
+//! spring toward `FK(measured actuators)` with the stiffness of
+//! [`crate::compliance`], capped sideways at the buckling force, and angular springs
+//! against tilt. rapier solves these springs implicitly, so they stay stable at the
+//! schedule's step. The links themselves are not collision shapes.
+//!
+//! This module holds the world's state; its submodules what is done with it: `params`
+//! the physical parameters, `build` the construction, `command` the commands, resets and
+//! randomisation, `step` the physics step, `sense` the readings, `thread_drive` the screw
+//! thread's bodies and friction law, `snapshot` the state that steps.
+
+mod build;
+mod command;
+mod params;
+mod sense;
+mod snapshot;
+mod step;
+mod thread_drive;
+
+use deltahands_core::Hand;
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+
+pub use params::PhysicsParams;
+pub use snapshot::Snapshot;
+
+use thread_drive::ThreadHandles;
+
+struct Handles {
+    palm: RigidBodyHandle,
+    tips: Vec<RigidBodyHandle>,
+    tip_colliders: Vec<ColliderHandle>,
+    joints: Vec<ImpulseJointHandle>,
+    objects: Vec<RigidBodyHandle>,
+    object_colliders: Vec<ColliderHandle>,
+    thread: Option<ThreadHandles>,
+    table_collider: Option<ColliderHandle>,
+}
+
+pub struct World {
+    hand: Hand,
+    params: PhysicsParams,
+    s: Snapshot,
+    h: Handles,
+    pipeline: PhysicsPipeline,
+    ccd: CCDSolver,
+    integration: IntegrationParameters,
+    /// Physics steps since the current `steps` call began (the mean's divisor).
+    steps_since_sense: usize,
+    /// Contact force on each fingertip summed over those steps, N.
+    force_acc: Vec<Vector3<f64>>,
+    /// Moment of inertia of a fingertip about its platform centre (its centre of mass),
+    /// kg m^2.
+    tip_inertia: f64,
+    /// Finger frames in the hand frame, as isometries.
+    finger_isos: Vec<Isometry3<f64>>,
+    /// External torque pushed on a threaded cap for the next step (tests), N m.
+    cap_push: Vector3<f64>,
+}
+
+pub fn rpy_rotation(rpy: [f64; 3]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2])
+}
+
+impl World {
+    pub fn hand(&self) -> &Hand {
+        &self.hand
+    }
+    pub fn params(&self) -> &PhysicsParams {
+        &self.params
+    }
+
+    /// Frame of finger k in the world: the palm pose times the finger's frame in the hand.
+    #[inline]
+    fn finger_frame(&self, k: usize) -> Isometry3<f64> {
+        self.s.palm * self.finger_isos[k]
+    }
+
+    fn fk_local(&self, k: usize, a: &[f64]) -> Vector3<f64> {
+        self.hand
+            .geometry(k)
+            .fk(&self.hand.finger_actuation(k, a))
+            .expect("actuators stay in stroke")
+    }
+}
