@@ -4,6 +4,7 @@
 
 pub mod delta;
 pub mod error;
+pub mod export;
 pub mod hand;
 pub mod presets;
 pub mod synergy;
@@ -11,6 +12,7 @@ pub mod workspace;
 
 pub use delta::{DeltaGeometry, IkSolution};
 pub use error::{Error, Problem, Result};
+pub use export::{Base, UrdfModel, FORMATS};
 pub use hand::{FingerSpec, Hand, HandIk, HandSpec, LayoutSpec, MountSpec, TipSpec};
 pub use presets::{preset, PRESETS};
 pub use synergy::{LatentDim, Synergy, SynergyKind, SYNERGIES};
