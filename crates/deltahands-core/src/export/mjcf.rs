@@ -30,7 +30,7 @@ impl Default for MjcfNumerics {
         Self {
             timestep: 0.002,
             kp: 1000.0,
-            slide_damping: 20.0,
+            slide_damping: 100.0,
             slide_armature: 0.1,
             hinge_damping: 1e-5,
             hinge_armature: 1e-6,
