@@ -1,6 +1,6 @@
 //! `HandSpec` and `Synergy` classes.
 
-use deltahands_core::{preset_hand, Hand, Synergy, Workspace, PRESETS, SYNERGIES};
+use deltahands_core::{preset_hand, Base, Hand, Synergy, Workspace, PRESETS, SYNERGIES};
 use nalgebra::{DMatrix, DVector, Vector3};
 use numpy::PyArrayDyn;
 use pyo3::prelude::*;
@@ -75,6 +75,24 @@ impl PyHandSpec {
 
     fn to_toml(&self) -> String {
         self.hand.spec().to_toml()
+    }
+
+    /// The hand as MJCF text; `base` is "fixed" (welded at the mount pose) or "free".
+    #[pyo3(signature = (base="fixed"))]
+    fn to_mjcf(&self, base: &str) -> PyResult<String> {
+        Ok(self.hand.to_mjcf(Base::from_name(base).py()?))
+    }
+
+    /// The hand as URDF text (the kinematic tree); `urdf_loops` gives its sidecar.
+    #[pyo3(signature = (base="fixed"))]
+    fn to_urdf(&self, base: &str) -> PyResult<String> {
+        Ok(self.hand.to_urdf(Base::from_name(base).py()?).urdf)
+    }
+
+    /// The JSON sidecar of `to_urdf(base)`: loop closures, couplings, mount, tips.
+    #[pyo3(signature = (base="fixed"))]
+    fn urdf_loops(&self, base: &str) -> PyResult<String> {
+        Ok(self.hand.to_urdf(Base::from_name(base).py()?).loops_json)
     }
 
     #[getter]
