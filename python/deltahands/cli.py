@@ -126,6 +126,14 @@ def _report(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from .export import export
+
+    paths = export(args.hand, args.format, args.out, base=args.base)
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -171,6 +179,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--mp4", help="write the frames to this MP4 (needs imageio[ffmpeg])")
     e.add_argument("--seed", type=int, default=2_000_000)
     e.set_defaults(func=_enjoy)
+    x = sub.add_parser("export", help="write a hand as an MJCF (MuJoCo) or URDF model (docs/export.md)")
+    x.add_argument("--hand", default="paper-9", help="preset name or TOML path (default paper-9)")
+    x.add_argument("--format", required=True, help="mjcf or urdf (urdf also writes FILE's .loops.json sidecar)")
+    x.add_argument("--out", required=True, metavar="FILE", help="the file to write")
+    x.add_argument("--base", default="fixed", help="fixed (welded at the mount pose, default) or free")
+    x.set_defaults(func=_export)
     return p
 
 
