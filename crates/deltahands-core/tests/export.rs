@@ -249,7 +249,7 @@ fn the_urdf_tree_and_sidecar_reproduce_the_fk_with_the_loops_closed() {
                 q.insert(act["joints"][0].as_str().unwrap().to_string(), a[j]);
             }
             let fk = hand.fk(&a).unwrap();
-            for k in 0..hand.num_fingers() {
+            for (k, expected) in fk.iter().enumerate() {
                 let res = close_loops(&tree, &sidecar, k, &mut q);
                 assert!(
                     res < 1e-10,
@@ -257,7 +257,7 @@ fn the_urdf_tree_and_sidecar_reproduce_the_fk_with_the_loops_closed() {
                     hand.spec().name
                 );
                 let p = tree.in_palm(&format!("finger{k}_platform"), &q);
-                let err = (p.translation.vector - fk[k]).norm();
+                let err = (p.translation.vector - expected).norm();
                 assert!(
                     err < 1e-9,
                     "{} finger {k} at {a:?}: {err} m from the FK",

@@ -188,6 +188,31 @@ fn joint(s: &mut String, j: &Joint, extra: &str) {
     s.push_str("</joint>\n");
 }
 
+/// A body hung from `parent` by one joint at the body's pose, then the body as a link.
+fn child(
+    s: &mut String,
+    name: &str,
+    kind: &str,
+    parent: &str,
+    body: &Body,
+    axis: [f64; 3],
+    extra: &str,
+) {
+    joint(
+        s,
+        &Joint {
+            name,
+            kind,
+            parent,
+            child: &body.name,
+            origin: origin(&body.pos, &body.rot),
+            axis,
+        },
+        extra,
+    );
+    link(s, body);
+}
+
 fn hinge_limit() -> String {
     format!(
         "<limit lower=\"{}\" upper=\"{}\" effort=\"{}\" velocity=\"{}\"/>",
@@ -251,46 +276,36 @@ pub fn write(m: &Mechanism, base: Base) -> UrdfModel {
                     "<mimic joint=\"{master}\" multiplier=\"1\" offset=\"0\"/>"
                 ));
             }
-            joint(
+            child(
                 &mut s,
-                &Joint {
-                    name: &leg.slide,
-                    kind: "prismatic",
-                    parent: "palm",
-                    child: &leg.carriage.name,
-                    origin: origin(&leg.carriage.pos, &leg.carriage.rot),
-                    axis: [0.0, 0.0, 1.0],
-                },
+                &leg.slide,
+                "prismatic",
+                "palm",
+                &leg.carriage,
+                [0.0, 0.0, 1.0],
                 &extra,
             );
-            link(&mut s, &leg.carriage);
-            joint(
+            let hinge = hinge_limit();
+            let knee = &leg.knee;
+            child(
                 &mut s,
-                &Joint {
-                    name: &leg.knee_hinge,
-                    kind: "revolute",
-                    parent: &leg.carriage.name,
-                    child: &leg.knee.name,
-                    origin: origin(&leg.knee.pos, &leg.knee.rot),
-                    axis: [1.0, 0.0, 0.0],
-                },
-                &hinge_limit(),
+                &leg.knee_hinge,
+                "revolute",
+                &leg.carriage.name,
+                knee,
+                [1.0, 0.0, 0.0],
+                &hinge,
             );
-            link(&mut s, &leg.knee);
             for (r, l) in leg.links.iter().enumerate() {
-                joint(
+                child(
                     &mut s,
-                    &Joint {
-                        name: &l.pin,
-                        kind: "revolute",
-                        parent: &leg.knee.name,
-                        child: &l.body.name,
-                        origin: origin(&l.body.pos, &l.body.rot),
-                        axis: [0.0, 1.0, 0.0],
-                    },
-                    &hinge_limit(),
+                    &l.pin,
+                    "revolute",
+                    &knee.name,
+                    &l.body,
+                    [0.0, 1.0, 0.0],
+                    &hinge,
                 );
-                link(&mut s, &l.body);
                 if i == 0 && r == 0 {
                     // The ball joint as three hinges at the link's free end, in the
                     // platform's orientation, then the platform centre.
