@@ -107,3 +107,76 @@ def test_pybullet_closes_the_loops_and_reaches_the_fk(tmp_path, base):
             pb.set_actuators(np.full(hand.num_actuators, 1.0))
     finally:
         p.disconnect(client)
+
+
+@pytest.mark.parametrize("name", ["paper-9", "three-finger", "db15-dl55"])
+def test_the_urdf_tree_and_sidecar_reproduce_the_fk_with_the_loops_closed(tmp_path, name):
+    """PyBullet parses the URDF (a maintained parser) and gives the tree's link frames;
+    the sidecar's loops are closed here by Gauss-Newton over each finger's passive joints."""
+    import pybullet as p
+
+    from test_export_mujoco import db15_dl55
+
+    hand = db15_dl55() if name == "db15-dl55" else dh.HandSpec.preset(name)
+    urdf = export(hand, "urdf", tmp_path / "h.urdf")[0]
+    loops = json.loads(sidecar_path(urdf).read_text())
+    # Shared carriages follow their actuator through <mimic>, as the sidecar lists them.
+    mimic = {j.get("name"): j.find("mimic").get("joint") for j in ET.parse(urdf).getroot().iter("joint") if j.find("mimic") is not None}
+    for act in loops["actuators"]:
+        assert all(mimic[j] == act["joints"][0] for j in act["joints"][1:])
+    client = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=client)
+        index, kind = {}, {}
+        for j in range(p.getNumJoints(body, physicsClientId=client)):
+            info = p.getJointInfo(body, j, physicsClientId=client)
+            index[info[1].decode()] = index[info[12].decode()] = j
+            kind[info[1].decode()] = info[2]
+
+        def frame(link):
+            s = p.getLinkState(body, index[link], computeForwardKinematics=True, physicsClientId=client)
+            return np.array(s[4]), np.array(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+
+        def point(link, local):
+            pos, rot = frame(link)
+            return pos + rot @ np.asarray(local)
+
+        def set_joints(names, values):
+            for n, v in zip(names, values):
+                p.resetJointState(body, index[n], float(v), physicsClientId=client)
+
+        stroke = hand.actuator_stroke
+        m = hand.num_actuators
+        poses = [np.zeros(m), stroke.copy(), stroke * ((np.arange(m) * 7 + 3) % 11) / 10, stroke * ((np.arange(m) * 5 + 1) % 9) / 8]
+        _, finger_rot = hand.finger_frames()
+        errors = []
+        for a in poses:
+            for act, v in zip(loops["actuators"], a):
+                set_joints(act["joints"], [v] * len(act["joints"]))
+            fk = hand.fk(a)
+            for k in range(hand.num_fingers):
+                passive = [n for n, t in kind.items() if n.startswith(f"finger{k}_") and t == p.JOINT_REVOLUTE]
+                mine = [c for c in loops["loops"] if c["child_link"] == f"finger{k}_platform"]
+                assert len(passive) == 12 and len(mine) == 5
+
+                def residual(q):
+                    set_joints(passive, q)
+                    return np.concatenate([point(c["parent_link"], c["parent_point"]) - point(c["child_link"], c["child_point"]) for c in mine])
+
+                q = np.zeros(len(passive))
+                for _ in range(60):
+                    r = residual(q)
+                    if np.abs(r).max() < 3e-8:
+                        break
+                    jac = np.column_stack([(residual(q + 1e-6 * e) - r) / 1e-6 for e in np.eye(len(q))])
+                    step = np.linalg.lstsq(jac, -r, rcond=1e-6)[0]  # redundant closures: rank 12 of 15
+                    q = q + step * min(1.0, 0.3 / np.abs(step).max())  # at most 0.3 rad a step
+                # PyBullet reports link frames in single precision (about 1e-8 m, 1e-7 rad).
+                assert np.abs(residual(q)).max() < 1e-7
+                palm_pos, palm_rot = frame("palm")
+                pos, rot = frame(f"finger{k}_platform")
+                errors.append(np.linalg.norm(palm_rot.T @ (pos - palm_pos) - fk[k]))
+                assert np.abs(palm_rot.T @ rot - finger_rot[k]).max() < 1e-5
+        assert max(errors) < 1e-6, f"{max(errors)} m from the FK"
+    finally:
+        p.disconnect(client)
