@@ -8,7 +8,7 @@
 
 from . import kinematics, synergies
 from ._native import HandSpec, __version__
-from .errors import ArgumentError, ConfigError, DeltaHandsError, UnknownNameError
+from .errors import ArgumentError, ClosedEnvironmentError, ConfigError, DeltaHandsError, UnknownNameError
 from .synergies import Synergy
 
 try:  # gymnasium is a dependency; registration is what a user expects on import
@@ -27,5 +27,6 @@ __all__ = [
     "ConfigError",
     "UnknownNameError",
     "ArgumentError",
+    "ClosedEnvironmentError",
     "__version__",
 ]

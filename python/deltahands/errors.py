@@ -4,6 +4,8 @@
 place (``crates/deltahands-py/src/errors.rs``), so Python and Rust errors look the same.
 """
 
+import gymnasium.error as _gym_error
+
 
 class DeltaHandsError(Exception):
     """Root of every error raised by deltahands."""
@@ -21,4 +23,8 @@ class ArgumentError(DeltaHandsError, ValueError):
     """A call argument has the wrong shape, dtype, a non-finite value or is out of range."""
 
 
-__all__ = ["DeltaHandsError", "ConfigError", "UnknownNameError", "ArgumentError"]
+class ClosedEnvironmentError(DeltaHandsError, _gym_error.ClosedEnvironmentError):
+    """A call on an env after its `close()` (also Gymnasium's ClosedEnvironmentError)."""
+
+
+__all__ = ["DeltaHandsError", "ConfigError", "UnknownNameError", "ArgumentError", "ClosedEnvironmentError"]

@@ -9,14 +9,14 @@ from .errors import ArgumentError
 
 
 def resolve_hand(hand) -> HandSpec:
-    """A ``HandSpec`` from a spec, a preset name, or the path of a TOML file."""
+    """A ``HandSpec`` from a spec, a preset name, TOML text, or the path of a TOML file."""
     if isinstance(hand, HandSpec):
         return hand
-    if isinstance(hand, os.PathLike) or (isinstance(hand, str) and hand.endswith(".toml")):
+    if isinstance(hand, os.PathLike) or (isinstance(hand, str) and (hand.endswith(".toml") or "\n" in hand or "=" in hand)):
         return HandSpec.from_toml(hand)
     if isinstance(hand, str):
         return HandSpec.preset(hand)
     raise ArgumentError(
         f"argument `hand`: expected a preset name ({', '.join(HandSpec.presets())}), "
-        f"a TOML path or a HandSpec, got {type(hand).__name__}"
+        f"TOML text, a TOML path or a HandSpec, got {type(hand).__name__}"
     )

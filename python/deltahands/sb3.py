@@ -22,6 +22,7 @@ class DeltaHandsVecEnv(VecEnv):
 
     def __init__(self, venv: gym.vector.VectorEnv):
         self.venv = venv
+        self.render_mode = venv.render_mode
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions = None
         self._first_reset = True
@@ -37,6 +38,7 @@ class DeltaHandsVecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
+        self.venv._open()
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -60,6 +62,22 @@ class DeltaHandsVecEnv(VecEnv):
 
     def close(self) -> None:
         self.venv.close()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """One RGB frame per env (with `render_mode="rgb_array"`), for `render()` and
+        `VecVideoRecorder`."""
+        if self.render_mode != "rgb_array":
+            self.venv._open()
+            return [None for _ in range(self.num_envs)]
+        return list(self.venv.render())
+
+    def get_state(self, i: int) -> bytes:
+        """Env i's state (see `deltahands.envs.DeltaHandsVectorEnv.get_state`)."""
+        return self.venv.get_state(i)
+
+    def set_state(self, i: int, state: bytes) -> np.ndarray:
+        """Restore env i's state; returns its observation (see the vector env's)."""
+        return self.venv.set_state(i, state)
 
     def _targets(self, indices) -> Sequence[int]:
         return list(self._get_indices(indices))

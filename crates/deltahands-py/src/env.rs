@@ -6,12 +6,13 @@
 use std::sync::Mutex;
 
 use deltahands_core::Error;
+use deltahands_sim::batch::Autoreset;
 use deltahands_sim::tasks::registry::{find, AnyBatch, StepColumns, TaskEntry, TASKS};
 use deltahands_sim::tasks::Drawable;
 use deltahands_sim::World;
 use numpy::{PyArrayDyn, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use serde_json::Value as Json;
 
 use crate::arrays::out;
@@ -29,7 +30,6 @@ pub struct PyBatch {
     n: usize,
     obs_dim: usize,
     act_dim: usize,
-    limit: usize,
 }
 
 type StepArrays<'py> = (
@@ -40,6 +40,7 @@ type StepArrays<'py> = (
     Bound<'py, PyArrayDyn<f32>>,
     Bound<'py, PyDict>,
     Bound<'py, PyDict>,
+    Bound<'py, PyArrayDyn<bool>>,
 );
 
 fn pose(p: nalgebra::Isometry3<f64>) -> Vec<f64> {
@@ -168,6 +169,7 @@ impl PyBatch {
                 s.final_flags,
                 s.final_values,
             )?,
+            out(py, &[n], &[], s.info_valid),
         ))
     }
 }
@@ -203,7 +205,6 @@ fn make_batch(
         n: b.num_envs(),
         obs_dim: b.obs_dim(),
         act_dim: b.act_dim(),
-        limit: b.time_limit(),
         flags,
         values,
         inner: Mutex::new(b),
@@ -295,7 +296,77 @@ impl PyBatch {
     /// Time limit of an episode in env steps.
     #[getter]
     fn max_episode_steps(&self) -> usize {
-        self.limit
+        self.inner.lock().expect("env lock").time_limit()
+    }
+    /// Change every env's time limit (env steps) from the next step on.
+    fn set_time_limit(&self, limit: usize) -> PyResult<()> {
+        if limit == 0 {
+            return Err(argument("max_episode_steps", "must be >= 1, got 0"));
+        }
+        self.inner.lock().expect("env lock").set_time_limit(limit);
+        Ok(())
+    }
+    /// When an ended episode's env starts the next: `same_step`, `next_step` or
+    /// `disabled`.
+    #[getter]
+    fn get_autoreset_mode(&self) -> &'static str {
+        match self.inner.lock().expect("env lock").autoreset() {
+            Autoreset::SameStep => "same_step",
+            Autoreset::NextStep => "next_step",
+            Autoreset::Disabled => "disabled",
+        }
+    }
+    #[setter]
+    fn set_autoreset_mode(&self, mode: &str) -> PyResult<()> {
+        let m = Autoreset::parse(mode).py()?;
+        self.inner.lock().expect("env lock").set_autoreset(m);
+        Ok(())
+    }
+    /// Next-step mode: the envs that reset in their next step.
+    #[getter]
+    fn get_pending_resets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<bool>> {
+        let p = self.inner.lock().expect("env lock").pending_resets();
+        out(py, &[self.n], &[], p)
+    }
+    #[setter]
+    fn set_pending_resets(&self, pending: Vec<bool>) -> PyResult<()> {
+        if pending.len() != self.n {
+            return Err(argument(
+                "pending_resets",
+                format!("expected {} values, got {}", self.n, pending.len()),
+            ));
+        }
+        self.inner
+            .lock()
+            .expect("env lock")
+            .set_pending_resets(&pending);
+        Ok(())
+    }
+    /// Env steps of env i's episode so far.
+    fn elapsed_steps(&self, i: usize) -> PyResult<usize> {
+        self.check_index(i)?;
+        Ok(self.inner.lock().expect("env lock").elapsed_steps(i))
+    }
+    /// Env i's saved state: versioned bytes with everything that changes as it steps.
+    fn get_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyBytes>> {
+        self.check_index(i)?;
+        let s = py.detach(|| self.inner.lock().expect("env lock").get_state(i));
+        Ok(PyBytes::new(py, &s))
+    }
+    /// Restore env i from a state of `get_state` (of an env of the same task, hand and
+    /// config) and return its observation.
+    fn set_state<'py>(
+        &self,
+        py: Python<'py>,
+        i: usize,
+        state: &[u8],
+    ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+        self.check_index(i)?;
+        let s = state.to_vec();
+        let obs = py
+            .detach(|| self.inner.lock().expect("env lock").set_state(i, &s))
+            .py()?;
+        Ok(out(py, &[self.obs_dim], &[], obs))
     }
     /// The resolved task config, flat, as a dict.
     #[getter]
@@ -304,13 +375,23 @@ impl PyBatch {
         from_json(py, &v)
     }
 
-    #[pyo3(signature = (seed=None))]
+    /// Reset every env, or with `mask` (num_envs booleans) those where it is true; with
+    /// a seed env i is reseeded `seed + i` first.
+    #[pyo3(signature = (seed=None, mask=None))]
     fn reset<'py>(
         &self,
         py: Python<'py>,
         seed: Option<u64>,
+        mask: Option<Vec<bool>>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
-        let obs = py.detach(|| self.inner.lock().expect("env lock").reset(seed));
+        let mask = mask.unwrap_or_else(|| vec![true; self.n]);
+        if mask.len() != self.n {
+            return Err(argument(
+                "reset_mask",
+                format!("expected {} values, got {}", self.n, mask.len()),
+            ));
+        }
+        let obs = py.detach(|| self.inner.lock().expect("env lock").reset_some(&mask, seed));
         Ok(out(py, &[self.n, self.obs_dim], &[], obs))
     }
 

@@ -25,7 +25,7 @@ impl Default for ActuatorParams {
 }
 
 /// State of one actuator.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Actuator {
     /// Measured position, m: what the policy observes.
     pub position: f64,

@@ -1,4 +1,4 @@
-//! Many task worlds stepped in parallel with rayon, with same-step autoreset.
+//! Many task worlds stepped in parallel with rayon, with Gymnasium's autoreset modes.
 //!
 //! Env i is seeded `seed + i`; each env owns its random generator and its world, so the
 //! results do not depend on how many threads step them. The thread pool is created on
@@ -13,6 +13,34 @@ use rayon::prelude::*;
 use crate::tasks::{StepOut, Task, TaskConfig, TaskEnv};
 use crate::World;
 
+/// When an env whose episode ended starts its next one (Gymnasium 1.x's modes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Autoreset {
+    /// In the step that ends it; the terminal observation and outcome go to `final_obs`
+    /// and `final_info`.
+    #[default]
+    SameStep,
+    /// In the env's next step, which ignores its action and returns the first
+    /// observation with zero reward.
+    NextStep,
+    /// Never: the caller resets the ended envs (`reset_some`).
+    Disabled,
+}
+
+impl Autoreset {
+    pub fn parse(s: &str) -> Result<Autoreset> {
+        match s {
+            "same_step" | "SameStep" => Ok(Autoreset::SameStep),
+            "next_step" | "NextStep" => Ok(Autoreset::NextStep),
+            "disabled" | "Disabled" => Ok(Autoreset::Disabled),
+            _ => Err(Error::argument(
+                "autoreset_mode",
+                format!("unknown mode `{s}`; allowed: same_step, next_step, disabled"),
+            )),
+        }
+    }
+}
+
 /// Results of one batched step; flat, row-major per env.
 #[derive(Debug, Clone, Default)]
 pub struct BatchStep<I> {
@@ -20,11 +48,17 @@ pub struct BatchStep<I> {
     pub reward: Vec<f32>,
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
-    /// Each live env's step outcome (default for the envs whose episode ended).
+    /// Each env's step outcome where `info_valid` (default elsewhere).
     pub info: Vec<StepOut<I>>,
-    /// Terminal observation of each env whose episode ended this step (zeros elsewhere).
+    /// Whose `info` holds a step's outcome: not an env that ended and reset in this step
+    /// (same-step mode; its outcome is in `final_info`), nor one that only reset
+    /// (next-step mode).
+    pub info_valid: Vec<bool>,
+    /// Terminal observation of each env whose episode ended this step in same-step mode
+    /// (zeros elsewhere).
     pub final_obs: Vec<f32>,
-    /// Outcome of the terminal step of each env whose episode ended (default elsewhere).
+    /// Outcome of the terminal step of each env whose episode ended in same-step mode
+    /// (default elsewhere).
     pub final_info: Vec<StepOut<I>>,
 }
 
@@ -34,6 +68,10 @@ struct Slot<T: Task> {
     obs: Vec<f32>,
     fin: Vec<f32>,
     out: StepOut<T::Info>,
+    /// Next-step mode: the episode ended in the last step, so the next one resets.
+    pending: bool,
+    /// This step only reset the env (next-step mode).
+    reset_only: bool,
 }
 
 pub struct BatchEnv<T: Task> {
@@ -42,6 +80,7 @@ pub struct BatchEnv<T: Task> {
     pool: Option<(u32, rayon::ThreadPool)>,
     obs_dim: usize,
     act_dim: usize,
+    autoreset: Autoreset,
 }
 
 impl<T: Task> BatchEnv<T> {
@@ -65,6 +104,8 @@ impl<T: Task> BatchEnv<T> {
                 obs: vec![0.0; obs_dim],
                 fin: vec![0.0; obs_dim],
                 out: StepOut::default(),
+                pending: false,
+                reset_only: false,
             })
             .collect();
         Ok(BatchEnv {
@@ -73,6 +114,7 @@ impl<T: Task> BatchEnv<T> {
             pool: None,
             obs_dim,
             act_dim,
+            autoreset: Autoreset::SameStep,
         })
     }
 
@@ -90,6 +132,25 @@ impl<T: Task> BatchEnv<T> {
     }
     pub fn env_mut(&mut self, i: usize) -> &mut TaskEnv<T> {
         &mut self.slots[i].env
+    }
+    pub fn autoreset(&self) -> Autoreset {
+        self.autoreset
+    }
+    /// Change the autoreset mode; no reset is pending afterwards.
+    pub fn set_autoreset(&mut self, mode: Autoreset) {
+        self.autoreset = mode;
+        for s in &mut self.slots {
+            s.pending = false;
+        }
+    }
+    /// Next-step mode: which envs reset in their next step.
+    pub fn pending_resets(&self) -> Vec<bool> {
+        self.slots.iter().map(|s| s.pending).collect()
+    }
+    pub fn set_pending_resets(&mut self, pending: &[bool]) {
+        for (s, p) in self.slots.iter_mut().zip(pending) {
+            s.pending = *p && self.autoreset == Autoreset::NextStep;
+        }
     }
 
     fn run<F>(&mut self, f: F)
@@ -117,14 +178,7 @@ impl<T: Task> BatchEnv<T> {
         });
     }
 
-    /// Reset every env; with a seed, env i is reseeded `seed + i` first.
-    pub fn reset(&mut self, seed: Option<u64>) -> Vec<f32> {
-        self.run(|i, s| {
-            if let Some(seed) = seed {
-                s.env.seed(seed.wrapping_add(i as u64));
-            }
-            s.env.reset(&mut s.obs);
-        });
+    fn observations(&self) -> Vec<f32> {
         let mut obs = Vec::with_capacity(self.slots.len() * self.obs_dim);
         for s in &self.slots {
             obs.extend_from_slice(&s.obs);
@@ -132,39 +186,92 @@ impl<T: Task> BatchEnv<T> {
         obs
     }
 
+    /// Reset every env; with a seed, env i is reseeded `seed + i` first.
+    pub fn reset(&mut self, seed: Option<u64>) -> Vec<f32> {
+        let all = vec![true; self.slots.len()];
+        self.reset_some(&all, seed)
+    }
+
+    /// Reset the envs where `mask` is true (with a seed, env i reseeded `seed + i`
+    /// first); the others keep their state. Returns every env's observation.
+    pub fn reset_some(&mut self, mask: &[bool], seed: Option<u64>) -> Vec<f32> {
+        self.run(|i, s| {
+            if mask[i] {
+                if let Some(seed) = seed {
+                    s.env.seed(seed.wrapping_add(i as u64));
+                }
+                s.env.reset(&mut s.obs);
+                s.pending = false;
+            }
+        });
+        self.observations()
+    }
+
+    /// Env i's saved state (see [`TaskEnv::get_state`]).
+    pub fn get_state(&self, i: usize) -> Vec<u8> {
+        self.slots[i].env.get_state()
+    }
+
+    /// Restore env i's state; its observation is the batch's from now on and is returned.
+    /// No reset is pending for it afterwards.
+    pub fn set_state(&mut self, i: usize, state: &[u8]) -> Result<Vec<f32>> {
+        let s = &mut self.slots[i];
+        s.env.set_state(state, &mut s.obs)?;
+        s.pending = false;
+        Ok(s.obs.clone())
+    }
+
     /// Step every env with its row of `actions` (validated by the caller), resetting the
-    /// envs whose episode ended in the same step.
+    /// envs whose episode ended as the autoreset mode says.
     pub fn step(&mut self, actions: &[f32]) -> BatchStep<T::Info> {
         let n = self.slots.len();
         let (d, a) = (self.obs_dim, self.act_dim);
+        let mode = self.autoreset;
         self.run(|i, s| {
+            s.reset_only = false;
+            if mode == Autoreset::NextStep && s.pending {
+                s.env.reset(&mut s.obs);
+                s.out = StepOut::default();
+                s.pending = false;
+                s.reset_only = true;
+                return;
+            }
             s.out = s.env.step(&actions[i * a..(i + 1) * a], &mut s.obs);
             if s.out.terminated || s.out.truncated {
-                s.fin.copy_from_slice(&s.obs);
-                s.env.reset(&mut s.obs);
+                match mode {
+                    Autoreset::SameStep => {
+                        s.fin.copy_from_slice(&s.obs);
+                        s.env.reset(&mut s.obs);
+                    }
+                    Autoreset::NextStep => s.pending = true,
+                    Autoreset::Disabled => {}
+                }
             }
         });
         let mut b = BatchStep {
-            obs: Vec::with_capacity(n * d),
+            obs: self.observations(),
             reward: Vec::with_capacity(n),
             terminated: Vec::with_capacity(n),
             truncated: Vec::with_capacity(n),
             info: Vec::with_capacity(n),
+            info_valid: Vec::with_capacity(n),
             final_obs: vec![0.0; n * d],
             final_info: vec![StepOut::default(); n],
         };
         for (i, s) in self.slots.iter().enumerate() {
             let out = s.out;
-            b.obs.extend_from_slice(&s.obs);
+            let done = out.terminated || out.truncated;
             b.reward.push(out.reward as f32);
             b.terminated.push(out.terminated);
             b.truncated.push(out.truncated);
-            if out.terminated || out.truncated {
+            if done && mode == Autoreset::SameStep {
                 b.final_obs[i * d..(i + 1) * d].copy_from_slice(&s.fin);
                 b.final_info[i] = out;
                 b.info.push(StepOut::default());
+                b.info_valid.push(false);
             } else {
                 b.info.push(out);
+                b.info_valid.push(!s.reset_only);
             }
         }
         b

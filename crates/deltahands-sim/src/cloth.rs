@@ -40,32 +40,24 @@ use serde::{Deserialize, Serialize};
 
 type V = Vector3<f32>;
 
-/// The cloth's parameters; every field has its unit. In the cloth task's config the side,
-/// stretch and bending compliances, density and frictions are drawn per episode from
-/// their ranges, so those fields are not part of its serde form.
+/// The cloth's parameters; every field has its unit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields)]
 pub struct ClothSpec {
     /// Side of the square, m.
-    #[serde(skip)]
     pub side: f64,
     /// Particles per side.
     pub n: usize,
     /// Areal density, kg/m^2 (cotton about 0.15 to 0.3).
-    #[serde(skip)]
     pub areal_density: f64,
     /// XPBD compliance of the stretch, shear and bending constraints, m/N.
-    #[serde(skip)]
     pub stretch_compliance: f64,
     pub shear_compliance: f64,
-    #[serde(skip)]
     pub bend_compliance: f64,
     /// Thickness (twice a particle's collision radius), m.
     pub thickness: f64,
     /// Friction with the table and with the fingertips: static and kinetic.
-    #[serde(skip)]
     pub table_friction: [f64; 2],
-    #[serde(skip)]
     pub tip_friction: [f64; 2],
     /// Velocity damping, 1/s.
     pub damping: f64,
@@ -113,7 +105,7 @@ pub struct TipMotion {
     pub tip_force: Option<(usize, f64)>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Link {
     a: u32,
     b: u32,
@@ -123,15 +115,15 @@ struct Link {
 
 /// A particle held by a fingertip: its anchor in the tip's frame (an offset from the tip
 /// centre; tips are spheres, so their rotation is not needed).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Attachment {
     pub particle: u32,
     pub tip: usize,
     pub offset: V,
 }
 
-/// The cloth's state (cloneable: part of a world's snapshot).
-#[derive(Debug, Clone, PartialEq)]
+/// The cloth's state (cloneable and serialisable: part of a world's snapshot).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Cloth {
     pub spec: ClothSpec,
     x: Vec<V>,

@@ -141,7 +141,7 @@ pub enum ThreadPhase {
 }
 
 /// The changing state of a thread (part of a world's snapshot).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ThreadState {
     pub spec: ThreadSpec,
     pub phase: ThreadPhase,

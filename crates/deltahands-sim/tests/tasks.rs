@@ -55,6 +55,7 @@ impl TaskInfo for ReachInfo {
     }
 }
 
+#[derive(Serialize, Deserialize)]
 struct Reach {
     target: Vector3<f64>,
     home: Isometry3<f64>,

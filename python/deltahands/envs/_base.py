@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import _native
-from ..errors import ArgumentError
+from ..errors import ArgumentError, ClosedEnvironmentError
 from ._common import as_actions, check_num_envs, check_num_threads, check_render_mode, reject_unknown, resolve_hand
 
 COMMON = ("num_threads", "render_mode")
@@ -23,9 +23,11 @@ NO_LIMIT = 2**31 - 1
 
 
 class _Renders:
-    """`render()` through the software renderer, created on first use."""
+    """`render()` through the software renderer, created on first use; the closed-env
+    guard; pickling through the env state."""
 
     _renderer = None
+    _closed = False
 
     def _frame(self, i: int) -> np.ndarray:
         if self._renderer is None:
@@ -33,6 +35,65 @@ class _Renders:
 
             self._renderer = Renderer(**self._camera)
         return self._renderer.render(self._batch.render_state(i))
+
+    def _open(self):
+        """The native batch; raises ClosedEnvironmentError after `close()`."""
+        if self._closed:
+            raise ClosedEnvironmentError(f"{type(self).__name__} is closed: every call but close() raises; make a new env")
+        return self._batch
+
+    def close(self, **kwargs):
+        """Free the worlds; any later call but `close()` raises `ClosedEnvironmentError`."""
+        self._closed = True
+        self._batch = None
+        self._renderer = None
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @closed.setter
+    def closed(self, value):
+        # VectorEnv.close() sets it after close_extras(); the guard follows _closed.
+        self._closed = self._closed or bool(value)
+
+    @property
+    def spec(self):
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value):
+        # gymnasium.make sets the spec after construction; its `hand` becomes the preset
+        # name or the TOML text, so that spec.to_json() and gym.make(spec) round-trip.
+        if value is not None and "hand" in (value.kwargs or {}):
+            import dataclasses
+
+            value = dataclasses.replace(value, kwargs={**value.kwargs, "hand": _hand_argument(value.kwargs["hand"])})
+        self.__dict__["_spec"] = value
+
+    def __getstate__(self):
+        b = self._open()
+        d = {k: v for k, v in self.__dict__.items() if k not in ("_batch", "_renderer")}
+        d["_native_state"] = {
+            "states": [b.get_state(i) for i in range(b.num_envs)],
+            "time_limit": b.max_episode_steps,
+            "autoreset_mode": b.autoreset_mode,
+            "pending_resets": b.pending_resets.tolist(),
+        }
+        return d
+
+    def __setstate__(self, d):
+        native = d.pop("_native_state")
+        self.__dict__.update(d)
+        self._renderer = None
+        task, hand, n, threads, args, task_config = self._build_args
+        b = _native.make_batch(task, hand, n, threads, args, task_config)
+        b.set_time_limit(native["time_limit"])
+        b.autoreset_mode = native["autoreset_mode"]
+        for i, s in enumerate(native["states"]):
+            b.set_state(i, s)
+        b.pending_resets = native["pending_resets"]
+        self._batch = b
 
 
 class _Task:
@@ -57,7 +118,8 @@ class _Task:
             raise ArgumentError(f"argument `task_config`: expected a dict of config fields (see deltahands.tasks.default_config({entry.name!r})), got {type(task_config).__name__}")
         # Only the arguments given go to Rust: the defaults are Rust's.
         args = {k: v for k, v in kwargs.items() if k in defaults and k not in ("hand", "task_config")}
-        self._batch = _native.make_batch(entry.native_name, spec, num_envs, threads, args or None, task_config)
+        self._build_args = (entry.native_name, spec, num_envs, threads, args or None, task_config)
+        self._batch = _native.make_batch(*self._build_args)
         self.hand = spec
         self.num_threads = threads
         self.observation_layout = self._batch.observation_layout
@@ -72,7 +134,19 @@ class _Task:
     def config(self) -> dict:
         """The task config this env runs (every field, resolved; see
         `deltahands.tasks.default_config`)."""
-        return self._batch.config
+        return self._open().config
+
+
+def _hand_argument(hand) -> str:
+    """The `hand` argument as text a spec can hold: the preset name for a preset, else
+    the spec's TOML."""
+    if isinstance(hand, str):
+        return hand
+    if isinstance(hand, _native.HandSpec):
+        if hand.name in _native.HandSpec.presets() and _native.HandSpec.preset(hand.name).to_toml() == hand.to_toml():
+            return hand.name
+        return hand.to_toml()
+    return str(hand)
 
 
 class DeltaHandsEnv(_Renders, _Task, gym.Env):
@@ -80,13 +154,19 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, **kwargs):
+    def __init__(self, config: dict | None = None, **kwargs):
+        # RLlib passes its env_config positionally: a dict of these same arguments.
+        if config is not None:
+            if not isinstance(config, dict):
+                raise ArgumentError(f"argument `config`: expected a dict of env arguments (RLlib's env_config), got {type(config).__name__}")
+            kwargs = {**dict(config), **kwargs}
         # See NO_LIMIT: the time limit is the TimeLimit wrapper's unless given here.
         tc = kwargs.get("task_config")
         if isinstance(tc, dict) and "max_episode_steps" in tc and tc["max_episode_steps"] is None:
             kwargs["task_config"] = {k: v for k, v in tc.items() if k != "max_episode_steps"}
             tc = kwargs["task_config"]
-        if kwargs.get("max_episode_steps") is None and "max_episode_steps" not in (tc if isinstance(tc, dict) else {}):
+        self._own_limit = kwargs.get("max_episode_steps") is not None or "max_episode_steps" in (tc if isinstance(tc, dict) else {})
+        if not self._own_limit:
             kwargs["max_episode_steps"] = NO_LIMIT
         self._build(1, kwargs)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
@@ -94,23 +174,40 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         self._pending = None
         self._seeded = False
 
+    def _follow_time_limit(self, b):
+        """Under gymnasium.make the episode's limit is the spec's (the TimeLimit wrapper's):
+        the env truncates at the same step itself, so that an episode restored from a
+        state with k steps taken ends after the limit minus k more (TimeLimit's own counter
+        restarts at every reset and would give it the whole limit)."""
+        if not self._own_limit and self.spec is not None and self.spec.max_episode_steps:
+            if b.max_episode_steps != self.spec.max_episode_steps:
+                b.set_time_limit(int(self.spec.max_episode_steps))
+
     def reset(self, *, seed=None, options=None):
+        b = self._open()
         super().reset(seed=seed)
+        self._follow_time_limit(b)
+        state = (options or {}).get("state")
         # The batch resets an ended episode in the step that ends it (same-step
         # autoreset); an unseeded reset right after returns that episode's first
         # observation instead of drawing another one.
         pending, self._pending = self._pending, None
+        if state is not None:
+            if seed is not None:
+                b.reset(seed)
+            return self.set_state(state), {}
         if seed is None and pending is not None:
             return pending, {}
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
         self._seeded = True
-        obs = self._batch.reset(seed)
+        obs = b.reset(seed)
         return obs[0], {}
 
     def step(self, action):
+        b = self._open()
         a = as_actions(action, self.action_space.shape)[None, :]
-        obs, rew, term, trunc, final_obs, info, final_info = self._batch.step(a)
+        obs, rew, term, trunc, final_obs, info, final_info, _ = b.step(a)
         done = bool(term[0] or trunc[0])
         src = final_info if done else info
         out = {k: src[k][0].item() for k in self.info_keys}
@@ -118,55 +215,125 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         o = final_obs[0] if done else obs[0]
         return o, float(rew[0]), bool(term[0]), bool(trunc[0]), out
 
+    def get_state(self) -> bytes:
+        """Everything of this env that changes as it steps (world, task, generator, steps
+        taken), as versioned bytes; after a step that ends an episode, the next episode's
+        first state (the batch resets in the same step)."""
+        return self._open().get_state(0)
+
+    def set_state(self, state: bytes) -> np.ndarray:
+        """Restore a state from `get_state` of an env of the same task, hand and config
+        (else `ArgumentError` naming what differs); returns its observation. The steps
+        taken in its episode count toward the time limit."""
+        b = self._open()
+        self._follow_time_limit(b)
+        self._pending = None
+        self._seeded = True
+        return b.set_state(0, _as_state(state))
+
+    @property
+    def elapsed_steps(self) -> int:
+        """Env steps of the current episode so far."""
+        return self._open().elapsed_steps(0)
+
     def task_state(self) -> dict:
         """The task's state for scripted policies (see the task's docstring)."""
-        return self._batch.task_state(0)
+        return self._open().task_state(0)
 
     def render(self):
         """With `render_mode="rgb_array"`: a 480 x 480 RGB image of the scene."""
+        self._open()
         if self.render_mode != "rgb_array":
             return None
         return self._frame(0)
 
     def inject_fault(self):
         """Make the next step fail (for tests of physics-error handling)."""
-        self._batch.inject_fault(0)
+        self._open().inject_fault(0)
+
+
+def _as_state(state) -> bytes:
+    if not isinstance(state, (bytes, bytearray, memoryview)):
+        raise ArgumentError(f"argument `state`: expected the bytes of get_state(), got {type(state).__name__}")
+    return bytes(state)
+
+
+_MODES = {AutoresetMode.SAME_STEP: "same_step", AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.DISABLED: "disabled"}
+
+
+def _autoreset_mode(mode) -> AutoresetMode:
+    if isinstance(mode, AutoresetMode):
+        return mode
+    for m in AutoresetMode:
+        if mode == m.value or (isinstance(mode, str) and mode.lower() in (m.value.lower(), m.name.lower())):
+            return m
+    allowed = ", ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in AutoresetMode)
+    raise ArgumentError(f"argument `autoreset_mode`: allowed {allowed}, got {mode!r}")
 
 
 class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
-    """Many worlds of a task stepped in parallel in Rust, same-step autoreset."""
+    """Many worlds of a task stepped in parallel in Rust, with Gymnasium's autoreset modes
+    (same-step by default)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int = 1, **kwargs):
+    def __init__(self, num_envs: int = 1, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs):
         self.num_envs = check_num_envs(num_envs)
+        mode = _autoreset_mode(autoreset_mode)
         self._build(self.num_envs, kwargs)
+        self._batch.autoreset_mode = _MODES[mode]
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (self._batch.act_dim,), np.float32)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self._seeded = False
+        self._ended = np.zeros(self.num_envs, bool)
 
     def reset(self, *, seed=None, options=None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every env, or with `options={"reset_mask": mask}` (a bool array) those
+        where it is true; `options={"state": states}` (a sequence of `num_envs` states from
+        `get_state` or None) restores the envs with a state instead."""
+        b = self._open()
         if isinstance(seed, (list, tuple)):
             raise ArgumentError("argument `seed`: pass one integer; env i is seeded seed + i")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        states = options.pop("state", None)
+        if mask is not None:
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ArgumentError(f"argument `options['reset_mask']`: expected a numpy bool array of shape ({self.num_envs},), got {mask!r}")
+            if not mask.any():
+                raise ArgumentError("argument `options['reset_mask']`: at least one value must be True")
+        if states is not None and (isinstance(states, (bytes, bytearray)) or len(states) != self.num_envs):
+            raise ArgumentError(f"argument `options['state']`: expected a sequence of {self.num_envs} states (bytes or None)")
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
         self._seeded = True
-        return self._batch.reset(seed), {}
+        obs = b.reset(seed, None if mask is None else mask.tolist())
+        self._ended[mask if mask is not None else slice(None)] = False
+        for i, s in enumerate(states or ()):
+            if s is not None:
+                obs[i] = self.set_state(i, s)
+        return obs, {}
 
     def step(self, actions):
+        b = self._open()
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
+            raise gym.error.ResetNeeded(
+                f"envs {np.flatnonzero(self._ended).tolist()} ended their episodes: with autoreset_mode DISABLED reset them first (reset(options={{'reset_mask': mask}}))"
+            )
         a = as_actions(actions, self.action_space.shape)
-        obs, rew, term, trunc, final_obs, info, final_info = self._batch.step(a)
+        obs, rew, term, trunc, final_obs, info, final_info, valid = b.step(a)
         done = term | trunc
         infos: dict[str, Any] = {}
-        live = ~done
-        if live.any():
+        if valid.any():
             for k in self.info_keys:
-                infos[k] = np.where(live, info[k], np.zeros_like(info[k]))
-                infos[f"_{k}"] = live.copy()
-        if done.any():
+                infos[k] = np.where(valid, info[k], np.zeros_like(info[k]))
+                infos[f"_{k}"] = valid.copy()
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             fo = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
                 fo[i] = final_obs[i]
@@ -177,18 +344,44 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
                 infos["final_info"][k] = np.where(done, final_info[k], np.zeros_like(final_info[k]))
                 infos["final_info"][f"_{k}"] = done.copy()
             infos["_final_info"] = done.copy()
+        if self.autoreset_mode == AutoresetMode.DISABLED:
+            self._ended |= done
         return obs, rew.astype(np.float64), term, trunc, infos
+
+    def get_state(self, i: int) -> bytes:
+        """Env i's state (see `DeltaHandsEnv.get_state`)."""
+        return self._open().get_state(_index(i, self.num_envs))
+
+    def set_state(self, i: int, state: bytes) -> np.ndarray:
+        """Restore env i from a state of `get_state` (of an env of the same task, hand and
+        config) and return its observation, which the next step continues from; no reset
+        is pending for it afterwards."""
+        i = _index(i, self.num_envs)
+        obs = self._open().set_state(i, _as_state(state))
+        self._ended[i] = False
+        return obs
+
+    def elapsed_steps(self, i: int) -> int:
+        """Env steps of env i's current episode so far."""
+        return self._open().elapsed_steps(_index(i, self.num_envs))
 
     def task_state(self, i: int) -> dict:
         """The task's state of env i for scripted policies (see the task's docstring)."""
-        return self._batch.task_state(i)
+        return self._open().task_state(_index(i, self.num_envs))
 
     def render(self):
         """With `render_mode="rgb_array"`: a tuple of 480 x 480 RGB images, one per env."""
+        self._open()
         if self.render_mode != "rgb_array":
             return None
         return tuple(self._frame(i) for i in range(self.num_envs))
 
     def inject_fault(self, i: int):
         """Make env i's next step fail (for tests of physics-error handling)."""
-        self._batch.inject_fault(i)
+        self._open().inject_fault(_index(i, self.num_envs))
+
+
+def _index(i, n) -> int:
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+        raise ArgumentError(f"argument `i`: expected an env index in 0..{n - 1}, got {i!r}")
+    return int(i)

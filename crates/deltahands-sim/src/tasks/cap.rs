@@ -193,6 +193,7 @@ impl TaskInfo for CapInfo {
 }
 
 /// The cap task's state.
+#[derive(Serialize, Deserialize)]
 pub struct CapTask {
     palm_home: Isometry3<f64>,
     cap_radius: f64,

@@ -54,6 +54,62 @@ impl Default for ClothReward {
     }
 }
 
+/// The cloth's parameters that stay the same from episode to episode (the others are drawn
+/// per episode from the task's ranges).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClothModel {
+    /// Particles per side (even, 4 to 64).
+    pub n: usize,
+    /// XPBD compliance of the shear (cell diagonal) links, m/N.
+    pub shear_compliance: f64,
+    /// Thickness (twice a particle's collision radius), m.
+    pub thickness: f64,
+    /// Velocity damping, 1/s.
+    pub damping: f64,
+    /// Substep, s.
+    pub substep: f64,
+    /// Constraint passes per substep.
+    pub iterations: usize,
+    /// Least squeeze force for a pinch, N.
+    pub pinch_force: f64,
+    /// A particle attaches only within this gap of the tip's surface, m.
+    pub pinch_reach: f64,
+}
+
+impl Default for ClothModel {
+    fn default() -> Self {
+        let s = ClothSpec::default();
+        Self {
+            n: s.n,
+            shear_compliance: s.shear_compliance,
+            thickness: s.thickness,
+            damping: s.damping,
+            substep: s.substep,
+            iterations: s.iterations,
+            pinch_force: s.pinch_force,
+            pinch_reach: s.pinch_reach,
+        }
+    }
+}
+
+impl ClothModel {
+    /// The cloth's full parameters with these fixed ones and the nominal drawn ones.
+    pub fn spec(&self) -> ClothSpec {
+        ClothSpec {
+            n: self.n,
+            shear_compliance: self.shear_compliance,
+            thickness: self.thickness,
+            damping: self.damping,
+            substep: self.substep,
+            iterations: self.iterations,
+            pinch_force: self.pinch_force,
+            pinch_reach: self.pinch_reach,
+            ..ClothSpec::default()
+        }
+    }
+}
+
 /// The cloth task's own parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -64,9 +120,9 @@ pub struct ClothParams {
     pub folds: usize,
     /// Side of the downsampled particle grid in the observation (0: none; privileged).
     pub particle_grid: usize,
-    /// The cloth's nominal parameters (grid, shear compliance, thickness, substeps, pinch);
+    /// The cloth's fixed parameters (grid, shear compliance, thickness, substeps, pinch);
     /// the per-episode ones are drawn from the ranges below.
-    pub cloth: ClothSpec,
+    pub cloth: ClothModel,
     /// Side range, m.
     pub side: [f64; 2],
     /// Stretch compliance range, m/N.
@@ -99,7 +155,7 @@ impl Default for ClothParams {
             wrist_yaw: false,
             folds: 1,
             particle_grid: 0,
-            cloth: ClothSpec::default(),
+            cloth: ClothModel::default(),
             side: [0.085, 0.095],
             stretch_compliance: [5e-8, 2e-7],
             bend_compliance: [0.3, 3.0],
@@ -213,6 +269,7 @@ const KEYPOINTS: [(f64, f64); 9] = [
 ];
 
 /// The cloth task's state: the fold's pairing and the episode's reference.
+#[derive(Serialize, Deserialize)]
 pub struct ClothTask {
     palm_home: Isometry3<f64>,
     mirror: Vec<usize>,
@@ -326,7 +383,7 @@ impl Task for ClothTask {
         let mut world = World::new(cfg.hand.clone(), &scene, cfg.common.physics)?;
         let palm_home = palm_home(cfg);
         world.place_palm(palm_home);
-        let cloth = Cloth::new(t.cloth, Vector3::zeros(), 0.0);
+        let cloth = Cloth::new(t.cloth.spec(), Vector3::zeros(), 0.0);
         let rest = cloth.positions().to_vec();
         world.set_cloth(Some(cloth));
         Ok((
@@ -345,7 +402,7 @@ impl Task for ClothTask {
         let cfg = cx.cfg.clone();
         let t = &cfg.task;
         let mut draw = |r: [f64; 2]| rng.random_range(r[0]..=r[1]);
-        let mut spec = t.cloth;
+        let mut spec = t.cloth.spec();
         spec.side = draw(t.side);
         spec.stretch_compliance = draw(t.stretch_compliance);
         spec.bend_compliance = draw(t.bend_compliance);

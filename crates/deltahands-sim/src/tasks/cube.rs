@@ -142,6 +142,7 @@ impl TaskInfo for CubeInfo {
 }
 
 /// The cube task's state: the episode's goal and the cube.
+#[derive(Serialize, Deserialize)]
 pub struct CubeTask {
     goal_pos: Vector3<f64>,
     goal_yaw: f64,

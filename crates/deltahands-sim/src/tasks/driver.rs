@@ -4,6 +4,7 @@
 
 use deltahands_core::{Hand, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 
 use super::{ObsWriter, Term, Wrist};
 use crate::control::{ActionMap, ActionMode, Control, DELTA_SCALE, WRIST_SPEED, WRIST_YAW_RATE};
@@ -22,6 +23,16 @@ pub struct Driver {
     wrist_high: [f64; 3],
     target: Vec<f64>,
     act_buf: Vec<f64>,
+    prev_act: Vec<f64>,
+    palm_home: Isometry3<f64>,
+    wrist_pose: Isometry3<f64>,
+    fault_next_step: bool,
+}
+
+/// What of a driver changes as it steps (part of an env's saved state).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DriverState {
+    target: Vec<f64>,
     prev_act: Vec<f64>,
     palm_home: Isometry3<f64>,
     wrist_pose: Isometry3<f64>,
@@ -58,6 +69,25 @@ impl Driver {
             wrist_pose: Isometry3::identity(),
             fault_next_step: false,
         })
+    }
+
+    pub fn state(&self) -> DriverState {
+        DriverState {
+            target: self.target.clone(),
+            prev_act: self.prev_act.clone(),
+            palm_home: self.palm_home,
+            wrist_pose: self.wrist_pose,
+            fault_next_step: self.fault_next_step,
+        }
+    }
+
+    /// Restore a state taken from a driver of the same config.
+    pub fn set_state(&mut self, s: DriverState) {
+        self.target = s.target;
+        self.prev_act = s.prev_act;
+        self.palm_home = s.palm_home;
+        self.wrist_pose = s.wrist_pose;
+        self.fault_next_step = s.fault_next_step;
     }
 
     pub fn dim(&self) -> usize {

@@ -117,6 +117,38 @@ impl<T: Task> TaskEnv<T> {
         self.steps
     }
 
+    /// Change the time limit (env steps) from the next step on.
+    pub fn set_time_limit(&mut self, limit: usize) {
+        self.limit = limit.max(1);
+    }
+
+    /// Everything of this env that changes as it steps, as versioned bytes (see
+    /// [`super::state`]).
+    pub fn get_state(&self) -> Vec<u8> {
+        super::state::encode::<T>(
+            &self.cx.cfg,
+            &self.cx.world.snapshot(),
+            self.cx.driver.state(),
+            &self.task,
+            &self.rng,
+            self.steps,
+        )
+    }
+
+    /// Restore a state from [`TaskEnv::get_state`] of an env of the same task, hand and
+    /// config, and write its observation into `obs`. A state of another env is refused
+    /// with an error naming what differs, and this env is left as it was.
+    pub fn set_state(&mut self, bytes: &[u8], obs: &mut [f32]) -> Result<()> {
+        let p = super::state::decode::<T>(&self.cx.cfg, bytes)?;
+        self.cx.world.restore(&p.world);
+        self.cx.driver.set_state(p.driver);
+        self.task = p.task;
+        self.rng = p.rng;
+        self.steps = p.steps;
+        self.write_obs(obs);
+        Ok(())
+    }
+
     /// Reseed the env's own generator (env i of a batch gets `seed + i`).
     pub fn seed(&mut self, seed: u64) {
         self.rng = Pcg64::seed_from_u64(seed);
@@ -157,9 +189,8 @@ impl<T: Task> TaskEnv<T> {
         out.is_success = s.success;
         out.terminated = s.terminated;
         out.info = s.info;
-        if !out.terminated && self.steps >= self.limit {
-            out.truncated = true;
-        }
+        // As Gymnasium's TimeLimit: the last allowed step truncates, termination or not.
+        out.truncated = self.steps >= self.limit;
         self.write_obs(obs);
         out
     }

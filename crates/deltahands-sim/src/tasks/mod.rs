@@ -17,9 +17,12 @@ pub mod env;
 pub mod obs;
 pub mod registry;
 pub mod report;
+pub mod state;
 
 use deltahands_core::{Hand, Problem, Result};
 use rand_pcg::Pcg64;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
 
 use crate::World;
 pub use config::{Common, Params, TaskConfig};
@@ -123,8 +126,9 @@ impl Wrist {
 
 /// One task: its parameters, scene and rules. The world, the driver (actions to actuator
 /// targets and palm motion) and the episode's bookkeeping belong to [`TaskEnv`]; a task
-/// keeps only its own per-episode state (goals, counters).
-pub trait Task: Sized + Send + 'static {
+/// keeps only its own per-episode state (goals, counters), which is serialisable: it is
+/// part of an env's saved state.
+pub trait Task: Sized + Send + Serialize + DeserializeOwned + 'static {
     /// The task's own settings (serde, with defaults; every field with its unit).
     type Params: Params;
     type Info: TaskInfo;

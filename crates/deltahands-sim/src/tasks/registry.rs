@@ -7,7 +7,7 @@ use serde_json::Value as Json;
 use super::env::time_limit;
 use super::{cap::CapTask, cloth::ClothTask, cube::CubeTask};
 use super::{Drawable, Task, TaskConfig, TaskInfo, Term, Value};
-use crate::batch::BatchEnv;
+use crate::batch::{Autoreset, BatchEnv};
 use crate::World;
 
 /// Builds a batch: hand, number of envs, threads, env arguments, `task_config`.
@@ -114,7 +114,10 @@ pub struct StepColumns {
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
     pub final_obs: Vec<f32>,
-    /// Per flag key, per env: the live envs' values (false for envs that ended).
+    /// Whose entries of `flags` and `values` hold a step's outcome (see
+    /// [`crate::batch::BatchStep::info_valid`]).
+    pub info_valid: Vec<bool>,
+    /// Per flag key, per env: the values (false where not `info_valid`).
     pub flags: Vec<Vec<bool>>,
     pub values: Vec<Vec<f64>>,
     /// The same for the terminal step of the envs that ended (default elsewhere).
@@ -150,6 +153,18 @@ pub trait AnyBatch: Send {
     /// (layout checks).
     fn marker_observation(&self) -> Vec<f32>;
     fn inject_fault(&mut self, i: usize);
+    /// Reset the envs where `mask` is true (env i reseeded `seed + i` with a seed).
+    fn reset_some(&mut self, mask: &[bool], seed: Option<u64>) -> Vec<f32>;
+    fn autoreset(&self) -> Autoreset;
+    fn set_autoreset(&mut self, mode: Autoreset);
+    fn pending_resets(&self) -> Vec<bool>;
+    fn set_pending_resets(&mut self, pending: &[bool]);
+    /// Every env's time limit, env steps.
+    fn set_time_limit(&mut self, limit: usize);
+    fn elapsed_steps(&self, i: usize) -> usize;
+    fn get_state(&self, i: usize) -> Vec<u8>;
+    /// Restore env i's state and return its observation.
+    fn set_state(&mut self, i: usize, state: &[u8]) -> Result<Vec<f32>>;
 }
 
 const LEAD_FLAGS: [&str; 2] = ["is_success", "physics_error"];
@@ -213,6 +228,7 @@ impl<T: Task> AnyBatch for BatchEnv<T> {
             terminated: s.terminated,
             truncated: s.truncated,
             final_obs: s.final_obs,
+            info_valid: s.info_valid,
             flags,
             values,
             final_flags,
@@ -235,5 +251,34 @@ impl<T: Task> AnyBatch for BatchEnv<T> {
     }
     fn inject_fault(&mut self, i: usize) {
         self.env_mut(i).inject_fault();
+    }
+    fn reset_some(&mut self, mask: &[bool], seed: Option<u64>) -> Vec<f32> {
+        BatchEnv::reset_some(self, mask, seed)
+    }
+    fn autoreset(&self) -> Autoreset {
+        BatchEnv::autoreset(self)
+    }
+    fn set_autoreset(&mut self, mode: Autoreset) {
+        BatchEnv::set_autoreset(self, mode)
+    }
+    fn pending_resets(&self) -> Vec<bool> {
+        BatchEnv::pending_resets(self)
+    }
+    fn set_pending_resets(&mut self, pending: &[bool]) {
+        BatchEnv::set_pending_resets(self, pending)
+    }
+    fn set_time_limit(&mut self, limit: usize) {
+        for i in 0..BatchEnv::num_envs(self) {
+            self.env_mut(i).set_time_limit(limit);
+        }
+    }
+    fn elapsed_steps(&self, i: usize) -> usize {
+        self.env(i).elapsed_steps()
+    }
+    fn get_state(&self, i: usize) -> Vec<u8> {
+        BatchEnv::get_state(self, i)
+    }
+    fn set_state(&mut self, i: usize, state: &[u8]) -> Result<Vec<f32>> {
+        BatchEnv::set_state(self, i, state)
     }
 }

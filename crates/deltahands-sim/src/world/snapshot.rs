@@ -2,6 +2,7 @@
 
 use nalgebra::{Isometry3, Vector3};
 use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use super::World;
 use crate::actuator::Actuator;
@@ -9,8 +10,9 @@ use crate::cloth::Cloth;
 use crate::thread::ThreadState;
 
 /// The rapier state of a world and everything else that changes as it steps: cloning it
-/// is a snapshot.
-#[derive(Clone)]
+/// is a snapshot, serialising it (rapier's `serde-serialize`) the world part of an env's
+/// saved state.
+#[derive(Clone, Serialize, Deserialize)]
 pub struct Snapshot {
     pub(super) bodies: RigidBodySet,
     pub(super) colliders: ColliderSet,
