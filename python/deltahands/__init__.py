@@ -6,7 +6,7 @@
 9
 """
 
-from . import kinematics, synergies
+from . import grasp, kinematics, synergies
 from ._native import HandSpec, __version__
 from .errors import ArgumentError, ConfigError, DeltaHandsError, UnknownNameError
 from .synergies import Synergy
@@ -21,6 +21,7 @@ except ImportError:  # pragma: no cover
 __all__ = [
     "HandSpec",
     "Synergy",
+    "grasp",
     "kinematics",
     "synergies",
     "DeltaHandsError",

@@ -126,6 +126,26 @@ def _report(args) -> int:
     return 0
 
 
+def _grasp(args) -> int:
+    from . import grasp
+
+    hands = args.hands or list(grasp.PAPER_HANDS)
+    params = {"actuator_range": args.actuator_range * 1e-3}
+    print(f"grasp evaluation: {len(hands)} hands x {len(args.objects or grasp.objects())} objects x {args.samples} samples, seed {args.seed}")
+    r = grasp.table(hands, args.objects, args.samples, args.seed, progress=not args.no_progress, **params)
+    print(grasp.markdown(r))
+    for line in grasp.summary_lines(r):
+        print(line)
+    print(f"wall time: {r['wall_time_s']:.1f} s on {r['threads']} threads")
+    if args.json:
+        grasp.write_json(r, args.json)
+        print(f"json: {args.json}")
+    if args.plot:
+        grasp.plot(r, args.plot)
+        print(f"plot: {args.plot}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -164,6 +184,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("results_dir")
     r.add_argument("--out", help="output directory (default RESULTS_DIR/report)")
     r.set_defaults(func=_report)
+    g = sub.add_parser("grasp", help="the paper's grasp evaluation (Table I): force closures and Q_LRW on YCB objects")
+    g.add_argument("--hands", nargs="+", metavar="HAND", help="presets or TOML paths, optionally HAND:synergy:NAME to sample a synergy's latents (default paper-5 paper-9 paper-12)")
+    g.add_argument("--objects", nargs="+", metavar="YCB_ID", help="YCB ids or their numbers, e.g. 005 013 (default all 12)")
+    g.add_argument("--samples", type=int, default=20_000, help="grasps per object and hand (default 20000, the paper's)")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--actuator-range", type=float, default=4.0, help="half-width of each actuator's draw around the pre-grasp, mm (default 4)")
+    g.add_argument("--json", help="write the results here")
+    g.add_argument("--plot", help="write a grouped bar figure (PNG) here")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.set_defaults(func=_grasp)
     e = sub.add_parser("enjoy", help="replay a trained policy, optionally to a GIF or MP4")
     e.add_argument("run_dir")
     e.add_argument("--episodes", type=int, default=3)

@@ -5,6 +5,7 @@ mod arrays;
 mod env;
 mod errors;
 mod experiments;
+mod grasp;
 mod hand;
 mod kinematics;
 
@@ -17,5 +18,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     hand::register(m)?;
     experiments::register(m)?;
     env::register(m)?;
+    grasp::register(m)?;
     Ok(())
 }
