@@ -53,13 +53,19 @@ impl MetricParams {
         if !self.mu.is_finite() || self.mu < 0.0 {
             return Err(Error::argument(
                 "mu",
-                format!("must be a finite friction coefficient >= 0, got {}", self.mu),
+                format!(
+                    "must be a finite friction coefficient >= 0, got {}",
+                    self.mu
+                ),
             ));
         }
         if self.cone_edges < 3 {
             return Err(Error::argument(
                 "cone_edges",
-                format!("a friction cone needs at least 3 edges, got {}", self.cone_edges),
+                format!(
+                    "a friction cone needs at least 3 edges, got {}",
+                    self.cone_edges
+                ),
             ));
         }
         Ok(())

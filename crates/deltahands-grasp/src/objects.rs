@@ -144,7 +144,10 @@ impl GraspObject {
         let shapes: Vec<(Pose, SharedShape)> = parts.iter().map(Part::parry).collect();
         let compound = SharedShape::compound(shapes.clone());
         let center = v64(compound.mass_properties(1.0).local_com);
-        let rho = parts.iter().map(|p| p.farthest(&center)).fold(0.0, f64::max);
+        let rho = parts
+            .iter()
+            .map(|p| p.farthest(&center))
+            .fold(0.0, f64::max);
         let top = compound.compute_local_aabb().maxs.z as f64;
         GraspObject {
             id,

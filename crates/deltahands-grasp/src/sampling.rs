@@ -142,7 +142,10 @@ impl SamplingParams {
             return Err(Error::argument("heights", "need at least one height"));
         }
         if self.yaws.is_empty() || self.yaws.iter().any(|y| !y.is_finite()) {
-            return Err(Error::argument("yaws", "need at least one yaw, all finite (rad)"));
+            return Err(Error::argument(
+                "yaws",
+                "need at least one yaw, all finite (rad)",
+            ));
         }
         let lengths = [
             ("squeeze", self.squeeze),
@@ -250,7 +253,11 @@ pub fn tip_contact(
 }
 
 /// The palm poses and pre-grasps of `hand` on `object`, height by height within yaw.
-pub fn palm_poses(hand: &GraspHand, object: &GraspObject, params: &SamplingParams) -> Vec<PalmPose> {
+pub fn palm_poses(
+    hand: &GraspHand,
+    object: &GraspObject,
+    params: &SamplingParams,
+) -> Vec<PalmPose> {
     let r_tip = hand.hand.spec().tip.radius;
     let open = hand.tips(&hand.closing(1.0));
     // Tip depth below the palm face in the pre-grasp (the motion keeps it constant).
@@ -288,7 +295,12 @@ pub fn palm_poses(hand: &GraspHand, object: &GraspObject, params: &SamplingParam
 /// The radius latents at which the first and the last fingertip touch the object as the
 /// hand closes (each tip stops at its own first touch): the last is -1 when some tip
 /// closes fully without a touch. `None` when a tip touches already fully open.
-fn touches(hand: &GraspHand, object: &GraspObject, palm: &Isometry3<f64>, r_tip: f64) -> Option<(f64, f64)> {
+fn touches(
+    hand: &GraspHand,
+    object: &GraspObject,
+    palm: &Isometry3<f64>,
+    r_tip: f64,
+) -> Option<(f64, f64)> {
     let touching = |k: usize, r: f64| {
         let t = hand.tips(&hand.closing(r))[k];
         gap(object, &world(palm, &t), r_tip) <= 0.0
@@ -387,7 +399,13 @@ pub fn sample(
         .iter()
         .zip(&pose.open_tips)
         .map(|(t, start)| {
-            tip_contact(object, start, &world(&pose.palm, t), r_tip, params.contact_tolerance)
+            tip_contact(
+                object,
+                start,
+                &world(&pose.palm, t),
+                r_tip,
+                params.contact_tolerance,
+            )
         })
         .collect();
     let touching: Vec<Contact> = contacts.iter().flatten().copied().collect();

@@ -1,7 +1,9 @@
 //! The metric against cases with known answers and against an independent facet
 //! enumeration.
 
-use deltahands_grasp::metric::{facet_distance, primitive_wrenches, quality, Contact, MetricParams};
+use deltahands_grasp::metric::{
+    facet_distance, primitive_wrenches, quality, Contact, MetricParams,
+};
 use nalgebra::{SMatrix, SVector, Vector3};
 
 const R: f64 = 0.03;
@@ -145,7 +147,11 @@ fn epsilon_matches_an_independent_facet_enumeration() {
         let q = quality(g, &Vector3::zeros(), R, &p);
         let e = brute_force_epsilon(&w);
         assert!(q.force_closure);
-        assert!((q.epsilon - e).abs() < 1e-9, "qhull {} brute force {e}", q.epsilon);
+        assert!(
+            (q.epsilon - e).abs() < 1e-9,
+            "qhull {} brute force {e}",
+            q.epsilon
+        );
     }
 }
 
@@ -164,7 +170,10 @@ fn epsilon_does_not_depend_on_contact_order() {
         let h: Vec<Contact> = perm.iter().map(|&i| g[i]).collect();
         let q = quality(&h, &c, R, &params(8));
         assert_eq!(q.force_closure, base.force_closure);
-        assert!((q.epsilon - base.epsilon).abs() < 1e-12, "{q:?} vs {base:?}");
+        assert!(
+            (q.epsilon - base.epsilon).abs() < 1e-12,
+            "{q:?} vs {base:?}"
+        );
     }
 }
 
@@ -177,7 +186,10 @@ fn epsilon_grows_and_converges_as_the_cone_refines() {
         .iter()
         .map(|&m| quality(&g, &Vector3::zeros(), R, &params(m)).epsilon)
         .collect();
-    assert!(e[0] > 0.0 && e[0] <= e[1] + 1e-12 && e[1] <= e[2] + 1e-12, "{e:?}");
+    assert!(
+        e[0] > 0.0 && e[0] <= e[1] + 1e-12 && e[1] <= e[2] + 1e-12,
+        "{e:?}"
+    );
     // A polygon of m edges inscribed in the cone loses O(1/m^2): from 16 to 64 edges
     // epsilon moves far less than from 8 to 16, and by under 3%.
     assert!(e[2] - e[1] < 0.5 * (e[1] - e[0]), "{e:?}");

@@ -20,7 +20,10 @@ fn objects_have_the_centre_and_rho_of_their_shapes() {
         let o = ycb(id).unwrap();
         // rho bounds the surface: no point of the object is farther from the centre.
         assert!(o.rho > 0.0 && o.rho < 0.12, "{id}");
-        assert!(o.nearest(&o.center).distance < 0.0, "{id}: the centre is inside");
+        assert!(
+            o.nearest(&o.center).distance < 0.0,
+            "{id}: the centre is inside"
+        );
         let far = o.center + Vector3::new(0.0, 0.0, o.rho + 0.01);
         assert!(o.nearest(&far).distance > 0.0, "{id}");
     }
@@ -33,7 +36,10 @@ fn a_tip_stops_at_the_surface_or_on_the_table() {
     let (r, c) = (0.006, ball.center);
     let start = c + Vector3::new(0.08, 0.0, 0.0);
     let hit = tip_contact(&ball, &start, &c, r, 0.001).expect("the path crosses the ball");
-    assert!((hit.point - (c + Vector3::new(0.0325, 0.0, 0.0))).norm() < 1e-5, "{hit:?}");
+    assert!(
+        (hit.point - (c + Vector3::new(0.0325, 0.0, 0.0))).norm() < 1e-5,
+        "{hit:?}"
+    );
     assert!((hit.normal + Vector3::x()).norm() < 1e-4);
     // Stopping 0.5 mm short is within the tolerance; 2 mm short is not.
     let near = c + Vector3::new(0.0325 + r + 0.0005, 0.0, 0.0);
@@ -60,7 +66,9 @@ fn poses_follow_the_paper_and_the_open_hand_clears_small_objects() {
     assert!(poses.iter().all(|q| q.height <= apple.top + 1e-12));
     // The tuna can (85 mm) is wider than the open hand's tips (83 mm between them).
     let tuna = ycb("007").unwrap();
-    assert!(palm_poses(&h, &tuna, &p).iter().all(|q| q.pregrasp.is_none()));
+    assert!(palm_poses(&h, &tuna, &p)
+        .iter()
+        .all(|q| q.pregrasp.is_none()));
 }
 
 #[test]
@@ -95,7 +103,11 @@ fn bad_spaces_and_parameters_are_named() {
     assert!(err.to_string().contains("star"), "{err}");
     let mut p = SamplingParams::default();
     p.actuator_range = -1.0;
-    assert!(p.check().unwrap_err().to_string().contains("actuator_range"));
+    assert!(p
+        .check()
+        .unwrap_err()
+        .to_string()
+        .contains("actuator_range"));
     let mut p = SamplingParams::default();
     p.metric.cone_edges = 2;
     assert!(p.check().unwrap_err().to_string().contains("cone_edges"));

@@ -75,9 +75,7 @@ fn grasp_quality<'py>(
         .collect();
     for (i, g) in grasps.iter().enumerate() {
         check_grasp(g, &v3(&c[3 * i..]), r[i]).map_err(|e| match e {
-            Error::Argument { name, message } => {
-                argument(&name, format!("grasp {i}: {message}"))
-            }
+            Error::Argument { name, message } => argument(&name, format!("grasp {i}: {message}")),
             other => crate::errors::to_py(other),
         })?;
     }
@@ -171,21 +169,37 @@ fn grasp_samples<'py>(
     let col = |f: &dyn Fn(&deltahands_grasp::Sample) -> f64| samples.iter().map(f).collect();
     d.set_item(
         "force_closure",
-        out(py, &[count], &[], samples.iter().map(|s| s.quality.force_closure).collect()),
+        out(
+            py,
+            &[count],
+            &[],
+            samples.iter().map(|s| s.quality.force_closure).collect(),
+        ),
     )?;
-    d.set_item("epsilon", out(py, &[count], &[], col(&|s| s.quality.epsilon)))?;
+    d.set_item(
+        "epsilon",
+        out(py, &[count], &[], col(&|s| s.quality.epsilon)),
+    )?;
     d.set_item(
         "contacts",
         out(
             py,
             &[count],
             &[],
-            samples.iter().map(|s| s.contacts.iter().flatten().count() as i64).collect(),
+            samples
+                .iter()
+                .map(|s| s.contacts.iter().flatten().count() as i64)
+                .collect(),
         ),
     )?;
     d.set_item(
         "pose",
-        out(py, &[count], &[], samples.iter().map(|s| s.pose as i64).collect()),
+        out(
+            py,
+            &[count],
+            &[],
+            samples.iter().map(|s| s.pose as i64).collect(),
+        ),
     )?;
     d.set_item(
         "touching",
@@ -193,7 +207,10 @@ fn grasp_samples<'py>(
             py,
             &[count, nf],
             &[],
-            samples.iter().flat_map(|s| s.contacts.iter().map(|c| c.is_some())).collect(),
+            samples
+                .iter()
+                .flat_map(|s| s.contacts.iter().map(|c| c.is_some()))
+                .collect(),
         ),
     )?;
     let vecs = |f: &dyn Fn(&Contact) -> Vector3<f64>| -> Vec<f64> {
@@ -204,21 +221,51 @@ fn grasp_samples<'py>(
             .collect()
     };
     d.set_item("points", out(py, &[count, nf, 3], &[], vecs(&|c| c.point)))?;
-    d.set_item("normals", out(py, &[count, nf, 3], &[], vecs(&|c| c.normal)))?;
+    d.set_item(
+        "normals",
+        out(py, &[count, nf, 3], &[], vecs(&|c| c.normal)),
+    )?;
     d.set_item(
         "actuators",
-        out(py, &[count, m], &[], samples.iter().flat_map(|s| s.actuators.clone()).collect()),
+        out(
+            py,
+            &[count, m],
+            &[],
+            samples.iter().flat_map(|s| s.actuators.clone()).collect(),
+        ),
     )?;
     let np = poses.len();
-    d.set_item("height", out(py, &[np], &[], poses.iter().map(|p| p.height).collect()))?;
-    d.set_item("yaw", out(py, &[np], &[], poses.iter().map(|p| p.yaw).collect()))?;
+    d.set_item(
+        "height",
+        out(py, &[np], &[], poses.iter().map(|p| p.height).collect()),
+    )?;
+    d.set_item(
+        "yaw",
+        out(py, &[np], &[], poses.iter().map(|p| p.yaw).collect()),
+    )?;
     d.set_item(
         "first_touch",
-        out(py, &[np], &[], poses.iter().map(|p| p.pregrasp.map_or(f64::NAN, |t| t.0)).collect()),
+        out(
+            py,
+            &[np],
+            &[],
+            poses
+                .iter()
+                .map(|p| p.pregrasp.map_or(f64::NAN, |t| t.0))
+                .collect(),
+        ),
     )?;
     d.set_item(
         "last_touch",
-        out(py, &[np], &[], poses.iter().map(|p| p.pregrasp.map_or(f64::NAN, |t| t.1)).collect()),
+        out(
+            py,
+            &[np],
+            &[],
+            poses
+                .iter()
+                .map(|p| p.pregrasp.map_or(f64::NAN, |t| t.1))
+                .collect(),
+        ),
     )?;
     Ok(d)
 }
