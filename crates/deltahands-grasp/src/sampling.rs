@@ -78,10 +78,10 @@ impl GraspHand {
 
     /// Actuators of the open/close motion at radius latent `r` in [-1, 1] (+1 open).
     fn closing(&self, r: f64) -> Vec<f64> {
-        self.from_latent(&self.circle, &[r, 0.0, 0.0])
+        self.actuators_at(&self.circle, &[r, 0.0, 0.0])
     }
 
-    fn from_latent(&self, syn: &Synergy, z: &[f64]) -> Vec<f64> {
+    fn actuators_at(&self, syn: &Synergy, z: &[f64]) -> Vec<f64> {
         self.hand
             .ik(&syn.targets_unchecked(z))
             .expect("synergy targets are finite and one per finger")
@@ -390,7 +390,7 @@ pub fn sample(
         }
         SampleSpace::Synergy(syn) => {
             let z = synergy_latent(syn, &hand.circle, r, w, &mut rng);
-            hand.from_latent(syn, &z)
+            hand.actuators_at(syn, &z)
         }
     };
     let r_tip = hand.hand.spec().tip.radius;

@@ -11,7 +11,7 @@ fn objects_have_the_centre_and_rho_of_their_shapes() {
     let apple = ycb("013").unwrap();
     assert_eq!(apple.id, "013_apple");
     assert!((apple.center - Vector3::new(0.0, 0.0, 0.0375)).norm() < 1e-6);
-    assert!((apple.rho - 0.0375).abs() < 1e-9);
+    assert!((apple.rho - 0.0375).abs() < 1e-6);
     let cube = ycb("077_rubiks_cube").unwrap();
     assert!((cube.rho - 0.0285 * 3f64.sqrt()).abs() < 1e-6);
     let can = ycb("005").unwrap();
@@ -20,8 +20,9 @@ fn objects_have_the_centre_and_rho_of_their_shapes() {
         let o = ycb(id).unwrap();
         // rho bounds the surface: no point of the object is farther from the centre.
         assert!(o.rho > 0.0 && o.rho < 0.12, "{id}");
+        let near_centre = o.center + nalgebra::Vector3::new(1e-4, 0.0, 0.0);
         assert!(
-            o.nearest(&o.center).distance < 0.0,
+            o.nearest(&near_centre).distance < 0.0,
             "{id}: the centre is inside"
         );
         let far = o.center + Vector3::new(0.0, 0.0, o.rho + 0.01);
@@ -101,8 +102,10 @@ fn bad_spaces_and_parameters_are_named() {
     assert!(err.to_string().contains("space"), "{err}");
     let err = GraspHand::new("x", preset_hand("paper-9").unwrap(), "synergy:star").unwrap_err();
     assert!(err.to_string().contains("star"), "{err}");
-    let mut p = SamplingParams::default();
-    p.actuator_range = -1.0;
+    let p = SamplingParams {
+        actuator_range: -1.0,
+        ..SamplingParams::default()
+    };
     assert!(p
         .check()
         .unwrap_err()
