@@ -243,30 +243,16 @@ fn grasp_samples<'py>(
         "yaw",
         out(py, &[np], &[], poses.iter().map(|p| p.yaw).collect()),
     )?;
-    d.set_item(
-        "first_touch",
-        out(
-            py,
-            &[np],
-            &[],
-            poses
-                .iter()
-                .map(|p| p.pregrasp.map_or(f64::NAN, |t| t.0))
-                .collect(),
-        ),
-    )?;
-    d.set_item(
-        "last_touch",
-        out(
-            py,
-            &[np],
-            &[],
-            poses
-                .iter()
-                .map(|p| p.pregrasp.map_or(f64::NAN, |t| t.1))
-                .collect(),
-        ),
-    )?;
+    for (name, last) in [("first_touch", false), ("last_touch", true)] {
+        let touch: Vec<f64> = poses
+            .iter()
+            .map(|p| {
+                p.pregrasp
+                    .map_or(f64::NAN, |t| if last { t.1 } else { t.0 })
+            })
+            .collect();
+        d.set_item(name, out(py, &[np], &[], touch))?;
+    }
     Ok(d)
 }
 
