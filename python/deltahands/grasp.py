@@ -152,9 +152,12 @@ def table(hands=PAPER_HANDS, objs=None, samples: int = 20_000, seed: int = 0, pr
         parse_hand(h)
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=samples * len(hands) * len(objs), unit="grasp", unit_scale=True, desc="grasps")
+        try:  # tqdm comes with the [train] extra
+            from tqdm import tqdm
+        except ImportError:
+            tqdm = None
+        if tqdm is not None:
+            bar = tqdm(total=samples * len(hands) * len(objs), unit="grasp", unit_scale=True, desc="grasps")
     t0 = time.perf_counter()
     cells = []
     try:

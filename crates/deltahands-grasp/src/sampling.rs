@@ -6,16 +6,17 @@
 //! `palm_clearance` above the object's top, tips above the table) to the object's top.
 //!
 //! Pre-grasp: the hand closes from fully open along its open/close motion, the radius of
-//! the `circle` software synergy (twist 0, middle height), until the first fingertip
-//! touches the object; a pose where the open hand already cuts the object has no
-//! pre-grasp and its samples are failures. Every hand closes along the same tip paths
-//! (the motion is exactly reachable by the 5-, 9- and 12-actuator couplings alike).
+//! the `circle` software synergy (twist 0, middle height); each fingertip stops at its own
+//! first touch of the object. A pose's pre-grasp radius is drawn uniformly between the
+//! first tip's touch and `squeeze` past the last tip's. A pose where the open hand already
+//! cuts the object has no pre-grasp and its samples are failures. Every hand closes along
+//! the same tip paths (the motion is exactly reachable by the 5-, 9- and 12-actuator
+//! couplings alike).
 //!
-//! Samples: the pre-grasp radius closes further by up to `squeeze`, then every actuator
-//! is drawn on its own, uniformly within `actuator_range` of its pre-grasp value and
-//! clamped to its stroke. With [`SampleSpace::Synergy`] each latent dimension of a
-//! software synergy is drawn instead (the same physical range: metres of radius or
-//! height, metres of arc for a twist).
+//! Samples: from the pre-grasp, every actuator is drawn on its own, uniformly within
+//! `actuator_range` of its pre-grasp value and clamped to its stroke. With
+//! [`SampleSpace::Synergy`] each latent dimension of a software synergy is drawn instead
+//! (the same physical range: metres of radius or height, metres of arc for a twist).
 //!
 //! Contacts, a geometric model of closing onto the fixed object: each fingertip sphere
 //! moves in a straight line from its fully open position to its commanded position and
@@ -106,13 +107,15 @@ pub struct SamplingParams {
     pub heights: usize,
     /// Palm yaws about the vertical, rad (the paper: 0, 45, 90, 135 deg).
     pub yaws: Vec<f64>,
-    /// Largest further closing of the pre-grasp radius past the first touch, m.
+    /// How far past the last fingertip's touch the pre-grasp radius may close, m (of
+    /// the circle synergy's radius).
     pub squeeze: f64,
     /// Half-width of each actuator's uniform draw around the pre-grasp, m.
     pub actuator_range: f64,
     /// A fingertip sphere this close to the object touches it, m.
     pub contact_tolerance: f64,
-    /// Smallest gap between the palm face and the object's top, m.
+    /// Smallest gap between the palm face and the object's top, and between the
+    /// fingertip spheres and the table at the lowest pose, m.
     pub palm_clearance: f64,
     pub metric: MetricParams,
 }
@@ -352,7 +355,7 @@ fn name_hash(s: &str) -> u64 {
 }
 
 /// Sample `i` of `hand` on `object`. Its random stream depends on the seed, the object
-/// and `i` only, so every hand sees the same poses and squeezes (common random numbers)
+/// and `i` only, so every hand sees the same poses and pre-grasp radii (common random numbers)
 /// and no thread schedule can change a sample.
 pub fn sample(
     hand: &GraspHand,
