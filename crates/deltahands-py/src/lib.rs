@@ -8,6 +8,7 @@ mod experiments;
 mod grasp;
 mod hand;
 mod kinematics;
+mod values;
 
 use pyo3::prelude::*;
 
