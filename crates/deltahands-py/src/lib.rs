@@ -5,6 +5,7 @@ mod arrays;
 mod env;
 mod errors;
 mod experiments;
+mod grasp;
 mod hand;
 mod kinematics;
 mod values;
@@ -18,5 +19,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     hand::register(m)?;
     experiments::register(m)?;
     env::register(m)?;
+    grasp::register(m)?;
     Ok(())
 }
