@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from .state import get_state, set_state
+
 
 def register_env(entry) -> None:
     """Register a task's Gymnasium id. The single env's time limit is Gymnasium's

@@ -195,7 +195,13 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         if state is not None:
             if seed is not None:
                 b.reset(seed)
-            return self.set_state(state), {}
+            obs = self.set_state(state)
+            from .state import calling_time_limit
+
+            tl = calling_time_limit(self)
+            if tl is not None:
+                tl._elapsed_steps = b.elapsed_steps(0)
+            return obs, {}
         if seed is None and pending is not None:
             return pending, {}
         if seed is None and not self._seeded:

@@ -62,7 +62,7 @@ DOC = """
     Terminated with `info["is_success"]` when the cap has turned `target_turns` (with `remove`:
     when the thread has let go and the cap's bottom is 10 mm clear of the neck); terminated when
     the free bottle tilts more than 0.5 rad (`info["bottle_fallen"]`). Truncated at the time
-    limit: 1.5 times what the scripted gait needs (the slowest of 100 seeds), registered as
+    limit (also when that step terminates): 1.5 times what the scripted gait needs (the slowest of 100 seeds), registered as
     450 steps (22.5 s) for the default half turn. Other levels need their own, given by
     `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 248, 1: 855, remove: 1350):
     pass it as `max_episode_steps` (to `gymnasium.make`, where it is the `TimeLimit` wrapper,
@@ -87,7 +87,10 @@ DOC = """
       `ConfigError` naming it.
     - `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
       `"rgb_array"`).
-    Unknown arguments raise `ArgumentError`.
+    Unknown arguments raise `ArgumentError`. The vector env also takes `num_envs` and
+    `autoreset_mode` (`gymnasium.vector.AutoresetMode` or its string value; default
+    same-step). The state API, pickling and Gymnasium's autoreset modes are described in
+    `docs/other-libraries.md`.
 
     The scripted reference gait (`deltahands.policies.CapScriptedPolicy`, paper-9) opens the
     default half turn in 100 of 100 seeded episodes (seeds 1000 to 1099, 200 steps on
@@ -99,6 +102,15 @@ DOC = """
 
     ## Version History
     - v0: first version.
+    - v0, 2026-12-15 (same id: no change to the dynamics, the rewards' terms or the
+      success criteria): `task_config` sets any field of the task's config; the vector env
+      takes `autoreset_mode` (Gymnasium's same-step, next-step or disabled; same-step stays
+      the default, so existing training code and results are unchanged); a termination on
+      the last allowed step also reports `truncated=True`, as Gymnasium's `TimeLimit` does
+      (it reported `truncated=False`); env state (`get_state`, `set_state`,
+      `reset(options={"state": s})`), pickling and copying; calls after `close()` raise
+      `ClosedEnvironmentError`; `hand` accepts TOML text. The action penalty is summed
+      after the task's own terms, which changes rewards in the last bits of a float.
 """
 
 

@@ -68,7 +68,8 @@ DOC = """
 
     ## Episode End
     Terminated with `info["is_success"]` when the normalised performance is at least 0.8
-    and no fingertip holds the cloth (placed and let go). Truncated at the time limit: 1.5
+    and no fingertip holds the cloth (placed and let go). Truncated at the time limit (also
+    when that step terminates): 1.5
     times what the scripted fold needs per fold (the slowest of 100 seeds, 83 steps),
     registered as 125 steps (6.25 s) for one fold; `deltahands.envs.cloth.time_limit(folds)`
     gives it for a level (249 for two folds, extrapolated: there is no scripted second fold;
@@ -92,7 +93,10 @@ DOC = """
       value raises `ConfigError` naming it.
     - `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
       `"rgb_array"`).
-    Unknown arguments raise `ArgumentError`.
+    Unknown arguments raise `ArgumentError`. The vector env also takes `num_envs` and
+    `autoreset_mode` (`gymnasium.vector.AutoresetMode` or its string value; default
+    same-step). The state API, pickling and Gymnasium's autoreset modes are described in
+    `docs/other-libraries.md`.
 
     The scripted reference fold (`deltahands.policies.ClothScriptedPolicy`, privileged
     observations: two fingertip pairs pinch the moving edge near its corners, the wrist carries
@@ -102,6 +106,15 @@ DOC = """
 
     ## Version History
     - v0: first version.
+    - v0, 2026-12-15 (same id: no change to the dynamics, the rewards' terms or the
+      success criteria): `task_config` sets any field of the task's config; the vector env
+      takes `autoreset_mode` (Gymnasium's same-step, next-step or disabled; same-step stays
+      the default, so existing training code and results are unchanged); a termination on
+      the last allowed step also reports `truncated=True`, as Gymnasium's `TimeLimit` does
+      (it reported `truncated=False`); env state (`get_state`, `set_state`,
+      `reset(options={"state": s})`), pickling and copying; calls after `close()` raise
+      `ClosedEnvironmentError`; `hand` accepts TOML text. The action penalty is summed
+      after the task's own terms, which changes rewards in the last bits of a float.
 """
 
 

@@ -66,7 +66,8 @@ DOC = """
     tasks). Terminated on a drop (the cube 15 mm below its start or 30 mm away sideways,
     `info["dropped"]`); truncated at the time limit, 100 steps (5 s) unless `max_episode_steps`
     says otherwise (with `gymnasium.make` it is Gymnasium's `TimeLimit` wrapper; with `make_vec`
-    the Rust batch truncates). A physics
+    the Rust batch truncates); the step that reaches the limit is truncated even when it also
+    terminates. A physics
     error (non-finite state, a body escaping) truncates the episode with zero reward and
     `info["physics_error"]`; its final observation has non-finite values set to 0.
 
@@ -85,10 +86,22 @@ DOC = """
     - `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
       `"rgb_array"`: a 480 x 480 image of the palm, the Delta links drawn from the kinematics,
       the tips, the table, the cube and the goal as a green wireframe).
-    Unknown arguments raise `ArgumentError`.
+    Unknown arguments raise `ArgumentError`. The vector env also takes `num_envs` and
+    `autoreset_mode` (`gymnasium.vector.AutoresetMode` or its string value; default
+    same-step). The state API, pickling and Gymnasium's autoreset modes are described in
+    `docs/other-libraries.md`.
 
     ## Version History
     - v0: first version.
+    - v0, 2026-12-15 (same id: no change to the dynamics, the rewards' terms or the
+      success criteria): `task_config` sets any field of the task's config; the vector env
+      takes `autoreset_mode` (Gymnasium's same-step, next-step or disabled; same-step stays
+      the default, so existing training code and results are unchanged); a termination on
+      the last allowed step also reports `truncated=True`, as Gymnasium's `TimeLimit` does
+      (it reported `truncated=False`); env state (`get_state`, `set_state`,
+      `reset(options={"state": s})`), pickling and copying; calls after `close()` raise
+      `ClosedEnvironmentError`; `hand` accepts TOML text. The action penalty is summed
+      after the task's own terms, which changes rewards in the last bits of a float.
 """
 
 
