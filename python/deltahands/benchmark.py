@@ -42,7 +42,7 @@ from .train import set_dotted
 
 SUITE_KEYS = {"name", "description", "seeds", "random_actions", "tasks"}
 TASK_KEYS = {"task", "name", "env_id", "config", "timesteps", "set", "seeds", "random_actions", "action_spaces"}
-SPACE_KEYS = {"name", "hand", "control", "group", "env"}
+SPACE_KEYS = {"name", "hand", "control", "group", "env", "set"}
 RANDOM_KEYS = {"samples", "sequence", "hold_steps", "seed"}
 #: Defaults of the random-action measure: 256 sequences of 2 uniformly random absolute
 #: actions, each held for 30 env steps (1.5 s, time for the 15 mm/s servos to get there).
@@ -229,7 +229,8 @@ def _unavailable(entry: dict, suite_path: str) -> str | None:
 
 def run_config(entry: dict, space: dict, seed: int, suite_path: str) -> dict:
     """The config of one run: the task's shipped config, the suite's overrides, the step
-    budget, the action space (env.hand, env.control, env extras) and the seed."""
+    budget, the action space (env.hand, env.control, env extras, and its own dotted-key
+    overrides `set`, e.g. an ablation's aids) and the seed."""
     cfg = yaml.safe_load(_config_text(entry, suite_path))
     for k, v in (entry.get("set") or {}).items():
         set_dotted(cfg, k, copy.deepcopy(v))
@@ -239,6 +240,8 @@ def run_config(entry: dict, space: dict, seed: int, suite_path: str) -> dict:
     env["hand"] = space["hand"]
     env["control"] = space.get("control", "actuators")
     env.update(copy.deepcopy(space.get("env") or {}))
+    for k, v in (space.get("set") or {}).items():
+        set_dotted(cfg, k, copy.deepcopy(v))
     cfg["seed"] = int(seed)
     return yaml.safe_load(yaml.safe_dump(cfg))  # plain types, as config.yaml stores it
 
@@ -438,10 +441,23 @@ def _same_config(run: Run) -> bool | None:
         return yaml.safe_load(f) == run.cfg
 
 
+def _resumable(run: Run) -> bool:
+    """An unfinished earlier attempt of this very run left a checkpoint to continue from."""
+    path = os.path.join(run.run_dir, "config.yaml")
+    if not os.path.isfile(os.path.join(run.run_dir, "checkpoint", "state.pkl")) or not os.path.isfile(path):
+        return False
+    with open(path) as f:
+        return yaml.safe_load(f) == run.cfg
+
+
 def train_run(run: Run, suite_name: str = "", callback=None) -> dict:
-    """Train one run into its folder (removing whatever an unfinished earlier attempt left)."""
+    """Train one run into its folder: continue an unfinished earlier attempt of the same
+    config from its checkpoint (`deltahands train --resume`), else start it afresh
+    (removing whatever an earlier attempt left)."""
     from .train import train
 
+    if _resumable(run):
+        return train(run.cfg, run.run_dir, progress_bar=False, callback=callback, resume=True)
     if os.path.isdir(run.run_dir):
         shutil.rmtree(run.run_dir)
     os.makedirs(run.run_dir)

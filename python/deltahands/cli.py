@@ -52,8 +52,24 @@ def _characterize(args) -> int:
 
 
 def _train(args) -> int:
-    from .train import load_config, train
+    from . import tasks
+    from .train import Interrupted, load_config, train
 
+    if args.resume:
+        import yaml
+
+        path = os.path.join(args.resume, "config.yaml")
+        if not os.path.isfile(path):
+            raise SystemExit(f"deltahands train: --resume {args.resume!r} holds no config.yaml")
+        with open(path) as f:
+            cfg = yaml.safe_load(f)
+        print(f"resuming {args.resume}: {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}), {cfg['total_timesteps']} env steps")
+        try:
+            s = train(cfg, args.resume, progress_bar=not args.no_progress, resume=True, log=print)
+        except Interrupted as e:
+            print(f"deltahands train: {e}")
+            return 130
+        return _report_training(cfg, args.resume, s)
     overrides = {}
     if args.hand:
         overrides["env.hand"] = args.hand
@@ -71,15 +87,53 @@ def _train(args) -> int:
         k, v = kv.split("=", 1)
         overrides[k] = yaml.safe_load(v)
     cfg = load_config(args.config, overrides, task=args.task)
-    from . import tasks
-
     run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}")
     print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
-    s = train(cfg, run_dir, progress_bar=not args.no_progress)
+    try:
+        s = train(cfg, run_dir, progress_bar=not args.no_progress, log=print)
+    except Interrupted as e:
+        print(f"deltahands train: {e}")
+        return 130
+    return _report_training(cfg, run_dir, s)
+
+
+def _report_training(cfg, run_dir, s) -> int:
+    from . import tasks
+
     print(f"success rate on {s['eval_episodes']} held-out episodes: {100 * s['success_rate']:.0f}%")
     print(tasks.get(cfg["env_id"]).describe(s))
     print(f"env steps/s: {s['env_steps_per_s']:.0f}, wall time: {s['wall_time_s'] / 60:.1f} min")
     print(f"learning curve: {os.path.join(run_dir, 'learning_curve.png')}; replay: deltahands enjoy {run_dir} --gif replay.gif")
+    return 0
+
+
+def _evaluate(args) -> int:
+    import json
+
+    from .train import evaluate_run
+
+    r = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=not args.stochastic)
+    if args.json:
+        print(json.dumps(r))
+        return 0
+    print(f"{r['env_id']} ({r['hand']}, {r['control']}), {r['episodes']} episodes seeded {r['seed']} to {r['seed'] + r['episodes'] - 1}, {'deterministic' if r['deterministic'] else 'stochastic'} policy")
+    print(f"success rate: {100 * r['success_rate']:.1f}%, mean return {r['mean_return']:.2f}")
+    print("metrics: " + ", ".join(f"{k} {v:.4g}" for k, v in r["metrics"].items()))
+    if r["ever"]:
+        print("episodes in which a flag was ever true: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["ever"].items()))
+    return 0
+
+
+def _datasets(args) -> int:
+    import json
+
+    from .demos import record
+    from .train import load_config
+
+    cfg = load_config(args.config, {}, task=args.task)
+    env = {k: v for k, v in cfg.get("env", {}).items() if k not in ("hand", "control", "num_threads")}
+    s = record(args.task if args.config is None else cfg["env_id"], hand=args.hand, control=args.control, episodes=args.episodes, out=args.out, seed=args.seed, env_kwargs=env, noise=args.noise, progress=not args.no_progress)
+    print(json.dumps(s, indent=2))
     return 0
 
 
@@ -179,7 +233,28 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config key, e.g. ppo.learning_rate=1e-4")
     t.add_argument("--run-dir", help="output directory (default runs/<task>-<hand>-<control>-s<seed>)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--resume", metavar="RUN_DIR", help="continue an interrupted run from its checkpoint (its own config; the other options are ignored)")
     t.set_defaults(func=_train)
+    v = sub.add_parser("evaluate", help="run a trained policy on seeded held-out episodes and print its success rate, return and metrics")
+    v.add_argument("run_dir")
+    v.add_argument("--episodes", type=int, default=100, help="episodes, one per seed (default 100)")
+    v.add_argument("--seed", type=int, default=1_000_000, help="seed of the first episode (default 1000000, the held-out seeds of training)")
+    v.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic policy")
+    v.add_argument("--json", action="store_true", help="print one line of JSON")
+    v.set_defaults(func=_evaluate)
+    ds = sub.add_parser("datasets", help="demonstration datasets (Minari) of the scripted policies")
+    dsub = ds.add_subparsers(dest="datasets_command", required=True)
+    rec = dsub.add_parser("record", help="record scripted episodes in a task's action space")
+    rec.add_argument("--task", default="cube", choices=task_names)
+    rec.add_argument("--hand", default="paper-9")
+    rec.add_argument("--control", default="actuators", help="actuators or synergy:<name> (the scripted targets are fitted by the latent)")
+    rec.add_argument("--episodes", type=int, default=100)
+    rec.add_argument("--out", default="datasets", help="datasets root (default datasets/); the dataset is OUT/deltahands/<task>-<hand>-<control>-v0")
+    rec.add_argument("--seed", type=int, default=2_000_000, help="seed of the first episode")
+    rec.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise on the executed actions (DART); labels stay the teacher's")
+    rec.add_argument("--config", help="training config whose env arguments the demos use (default: the task's shipped config)")
+    rec.add_argument("--no-progress", action="store_true")
+    rec.set_defaults(func=_datasets)
     b = sub.add_parser("benchmark", help="run a suite of PPO runs (tasks x action spaces x seeds), resuming where it stopped")
     b.add_argument("suite", help="suite YAML (training/suites/paper.yaml) or a name in training/suites/ (smoke, paper)")
     b.add_argument("--out", help="results directory (default runs/benchmark_<suite name>); finished runs in it are skipped")

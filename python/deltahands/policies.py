@@ -34,7 +34,9 @@ class CubeScriptedPolicy:
     """Scripted policy for ``DeltaHands/CubeReposition-v0`` with ``control="actuators"``
     and ``privileged=True`` (it reads the cube pose and the goal error)."""
 
-    def __init__(self, env, gain_position: float = 0.35, gain_yaw: float = 0.35):
+    def __init__(self, env, gain_position: float = 0.35, gain_yaw: float = 0.35, commands: str | None = None):
+        # It always commands absolute actuator targets (`commands` is for the teachers of
+        # `deltahands.demos`, which adapt them to the env's action space).
         u = env.unwrapped
         self.hand = u.hand
         self.layout = _slices(u.observation_layout)
@@ -110,14 +112,16 @@ class CapScriptedPolicy:
 
     PHASES = ("close", "twist", "open", "return")
 
-    def __init__(self, env, twist: float = 0.8, squeeze: float = 0.006, gap: float = 0.003, tolerance: float = 2e-4, timeout: int = 40, cap_radius: float = 0.015):
+    def __init__(self, env, twist: float = 0.8, squeeze: float = 0.006, gap: float = 0.003, tolerance: float = 2e-4, timeout: int = 40, cap_radius: float = 0.015, commands: str | None = None):
         u = env.unwrapped
         self.ring = _Ring(u.hand)
         self.m = u.hand.num_actuators
         self.twist, self.tol, self.timeout = twist, tolerance, timeout
         self.closed = cap_radius + self.ring.r - squeeze
         self.open = cap_radius + self.ring.r + gap
-        control = u._kwargs["control"]
+        # `commands="actuators"` commands actuator targets whatever the env's control (the
+        # teachers of `deltahands.demos` adapt them).
+        control = commands or u._kwargs["control"]
         self.synergy = None
         if control == "synergy:circle":
             from .synergies import Synergy
@@ -191,7 +195,7 @@ class ClothScriptedPolicy:
 
     PHASES = ("approach", "descend", "gather", "squeeze", "lift", "carry", "release", "retreat", "done")
 
-    def __init__(self, env, inset_x=0.009, inset_in=0.010, gap=0.010, press=0.0003, hover=0.0004, squeeze=0.006, lift=0.008, hz=0.056, gather_steps=10, place=0.006, dtheta=0.15, margin=0.018, open=0.004):
+    def __init__(self, env, inset_x=0.009, inset_in=0.010, gap=0.010, press=0.0003, hover=0.0004, squeeze=0.006, lift=0.008, hz=0.056, gather_steps=10, place=0.006, dtheta=0.15, margin=0.018, open=0.004, commands: str | None = None):
         u = env.unwrapped
         self.env = u
         self.hand = u.hand
@@ -208,7 +212,9 @@ class ClothScriptedPolicy:
         self.layout = _slices(u.observation_layout)
         if "fingertip_positions" not in self.layout:
             raise ValueError("ClothScriptedPolicy needs privileged=True observations")
-        if len(u.action_space.shape) != 1 or u.action_space.shape[0] != self.hand.num_actuators + 3:
+        # `commands="actuators"`: actuator targets whatever the env's control (the teachers
+        # of `deltahands.demos` adapt them to it).
+        if u._kwargs["wrist_yaw"] or (commands != "actuators" and u.action_space.shape[0] != self.hand.num_actuators + 3):
             raise ValueError("ClothScriptedPolicy needs control='actuators' and wrist_yaw=False")
         self.reset()
 

@@ -112,51 +112,206 @@ def _plot(curve, path, title, env_id="DeltaHands/CubeReposition-v0"):
     plt.close(fig)
 
 
-def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, callback=None) -> dict:
+class Interrupted(Exception):
+    """Training stopped on SIGINT or SIGTERM after saving a checkpoint."""
+
+
+def _demos(cfg: dict, a: dict, run_dir: str, progress: bool):
+    """The run's demonstrations: the configured dataset, the one recorded in an earlier
+    attempt of this run, or a new recording in the run's action space."""
+    from . import demos
+
+    d = a["demos"]
+    if d["dataset"]:
+        return demos.load(d["dataset"])
+    env = {k: v for k, v in cfg.get("env", {}).items() if k != "num_threads"}
+    entry = tasks.get(cfg["env_id"])
+    name = demos.dataset_name(entry.name, env.get("hand", "paper-9"), env.get("control", "actuators"))
+    path = os.path.join(run_dir, "demos", *name.split("/"))
+    if not os.path.isfile(os.path.join(path, "deltahands.json")):
+        kw = {k: v for k, v in env.items() if k not in ("hand", "control")}
+        demos.record(entry.name, env.get("hand", "paper-9"), env.get("control", "actuators"), episodes=int(d["episodes"]), out=os.path.join(run_dir, "demos"), seed=int(d["seed"]), env_kwargs=kw, noise=float(d["noise"]), progress=progress)
+    return demos.load(path)
+
+
+def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, callback=None, resume: bool = False, log=None) -> dict:
     """Train PPO as `cfg` says into `run_dir` and return the summary. `callback`: an extra
     SB3 callback (or list of them) run after the evaluation callback (the benchmark's
-    suite-wide progress bar uses it); None changes nothing."""
+    suite-wide progress bar uses it); None changes nothing.
+
+    Training aids (`cfg["aids"]`, see `deltahands.aids`) are off unless the config turns
+    them on. Every `checkpoint.every_timesteps` env steps, and on SIGINT or SIGTERM, the run
+    saves a checkpoint (`run_dir/checkpoint/`: model and optimiser, normalisation, step
+    count, random generators, the training envs' states and the learning curve so far,
+    all as of the last PPO update) and, on a signal, raises `Interrupted`. With `resume`
+    it continues from the checkpoint: the evaluations and the final step count are those of
+    an uninterrupted run."""
+    import pickle
+    import signal
+
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    from . import aids
+
+    say = log or (lambda m: None)
     torch.set_num_threads(1)
     os.makedirs(run_dir, exist_ok=True)
-    with open(os.path.join(run_dir, "config.yaml"), "w") as f:
-        yaml.safe_dump(cfg, f)
+    ckpt_dir = os.path.join(run_dir, "checkpoint")
+    if resume:
+        if not os.path.isfile(os.path.join(ckpt_dir, "state.pkl")):
+            raise ArgumentError(f"argument `resume`: {run_dir!r} has no checkpoint to resume (checkpoint/state.pkl)")
+    else:
+        with open(os.path.join(run_dir, "config.yaml"), "w") as f:
+            yaml.safe_dump(cfg, f)
+    a = aids.settings(cfg)
     seed = int(cfg["seed"])
+    gamma = cfg["ppo"].get("gamma", 0.99)
     nrm = cfg.get("normalize", {})
-    venv = VecMonitor(_make_env(cfg, seed))
-    venv = VecNormalize(venv, norm_obs=nrm.get("obs", True), norm_reward=nrm.get("reward", True), clip_obs=nrm.get("clip_obs", 10.0), gamma=cfg["ppo"].get("gamma", 0.99))
-    ppo = copy.deepcopy(cfg["ppo"])
-    model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=verbose, **ppo)
-    model.set_logger(configure(run_dir, ["csv", "tensorboard"]))
+    native = _make_env(cfg, seed)
+    demo = None
+    if aids.any_enabled(a):
+        demo = _demos(cfg, a, run_dir, progress_bar)
+        say(f"demonstrations: {len(demo.lengths)} episodes, {len(demo.observations)} steps, scripted success {100 * demo.summary['success_rate']:.0f}% (noise {demo.summary.get('noise', 0.0)})")
+    inner = native
+    starts = None
+    if a["curriculum"]["enabled"]:
+        from .demos import replay_states
+
+        c = a["curriculum"]
+        states = replay_states(demo, points=c["points"], episodes=int(c["episodes"]), env_kwargs={"max_episode_steps": None})
+        starts = aids.demo_starts(native, states, float(c["fraction"]), float(c["anneal_timesteps"]), seed=seed)
+        inner = starts
+        say(f"curriculum: {len(states)} start states, fraction {c['fraction']} annealed over {c['anneal_timesteps']:g} env steps")
+    venv = VecNormalize(VecMonitor(inner), norm_obs=nrm.get("obs", True), norm_reward=nrm.get("reward", True), clip_obs=nrm.get("clip_obs", 10.0), gamma=gamma)
     ev = cfg["eval"]
-    curve = []
+    curve: list[dict] = []
     key = tasks.get(cfg["env_id"]).curve.key
+    aid_report: dict = {}
+    wall0 = 0.0
+    ck = None
+    if resume:
+        with open(os.path.join(ckpt_dir, "state.pkl"), "rb") as f:
+            ck = pickle.load(f)
+        model = PPO.load(os.path.join(ckpt_dir, "model.zip"), env=venv, device="cpu")
+        model.num_timesteps = ck["num_timesteps"]
+        for i, st in enumerate(ck["env_states"]):
+            native.set_state(i, st)
+        venv.obs_rms, venv.ret_rms, venv.returns = ck["obs_rms"], ck["ret_rms"], ck["returns"]
+        model._last_obs, model._last_episode_starts = ck["last_obs"], ck["last_episode_starts"]
+        venv.old_obs = ck["old_obs"]
+        torch.set_rng_state(ck["torch_rng"])
+        np.random.set_state(ck["numpy_rng"])
+        if starts is not None:
+            starts.rng.bit_generator.state, starts.t, starts.started = ck["starts"]
+        curve, aid_report, wall0 = ck["curve"], ck["aids"], ck["wall_time"]
+        say(f"resuming {run_dir} at {model.num_timesteps} env steps")
+    else:
+        model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=verbose, **copy.deepcopy(cfg["ppo"]))
+        if demo is not None:
+            aids.seed_normalization(venv, demo, gamma)
+        if a["bc"]["enabled"]:
+            b = a["bc"]
+            t_bc = time.time()
+            aid_report["bc"] = aids.behaviour_clone(model, venv, demo, int(b["epochs"]), int(b["batch_size"]), float(b["learning_rate"]), bool(b["value"]), gamma, log_std=b["log_std"], seed=seed)
+            aid_report["bc"]["wall_time_s"] = time.time() - t_bc
+            say(f"behaviour cloning: {b['epochs']} epochs on {aid_report['bc']['samples']} steps, nll {aid_report['bc']['nll_first']:.2f} -> {aid_report['bc']['nll_last']:.2f}")
+    model.set_logger(configure(run_dir, ["csv", "tensorboard"]))
+    every_ckpt = int((cfg.get("checkpoint") or {}).get("every_timesteps", 200_000))
 
     class Evaluate(BaseCallback):
-        def __init__(self):
+        def __init__(self, next_at):
             super().__init__()
-            self.next = 0
+            self.next = next_at
 
         def _on_step(self):
             if self.num_timesteps >= self.next:
                 self.next += ev["every_timesteps"]
                 s, d = evaluate(self.model, cfg, venv, ev["episodes_during"], ev["seed"])
-                curve.append({"timesteps": int(self.num_timesteps), "success_rate": s, key: d, "wall_time": time.time() - t0})
+                curve.append({"timesteps": int(self.num_timesteps), "success_rate": s, key: d, "wall_time": wall0 + time.time() - t0})
                 self.logger.record("eval/success_rate", s)
                 self.logger.record(f"eval/{key}", d)
             return True
 
-    t0 = time.time()
-    callbacks = Evaluate()
+    stop = {"signal": None}
+
+    class Checkpoint(BaseCallback):
+        """Keeps the state as of the last PPO update (the start of each rollout) and saves
+        it every `every_ckpt` env steps and when a signal stops the run."""
+
+        def __init__(self, next_at):
+            super().__init__()
+            self.next = next_at
+            self.snap = None
+
+        def _on_rollout_start(self):
+            self.snap = {
+                "num_timesteps": int(self.model.num_timesteps),
+                "env_states": [native.get_state(i) for i in range(native.num_envs)],
+                "obs_rms": copy.deepcopy(venv.obs_rms),
+                "ret_rms": copy.deepcopy(venv.ret_rms),
+                "returns": venv.returns.copy(),
+                "old_obs": venv.old_obs.copy(),
+                "last_obs": self.model._last_obs.copy(),
+                "last_episode_starts": self.model._last_episode_starts.copy(),
+                "torch_rng": torch.get_rng_state(),
+                "numpy_rng": np.random.get_state(),
+                "starts": (copy.deepcopy(starts.rng.bit_generator.state), starts.t, starts.started) if starts is not None else None,
+                "curve": copy.deepcopy(curve),
+                "eval_next": evaluator.next,
+                "ckpt_next": self.next,
+                "aids": copy.deepcopy(aid_report),
+                "wall_time": wall0 + time.time() - t0,
+            }
+            if self.model.num_timesteps >= self.next and self.model.num_timesteps > 0:
+                self.next += every_ckpt
+                self.snap["ckpt_next"] = self.next
+                self.save()
+
+        def save(self):
+            os.makedirs(ckpt_dir, exist_ok=True)
+            self.model.save(os.path.join(ckpt_dir, "model.zip"))
+            with open(os.path.join(ckpt_dir, "state.tmp"), "wb") as f:
+                pickle.dump(self.snap, f)
+            os.replace(os.path.join(ckpt_dir, "state.tmp"), os.path.join(ckpt_dir, "state.pkl"))
+
+        def _on_step(self):
+            return stop["signal"] is None
+
+    evaluator = Evaluate(ck["eval_next"] if ck else 0)
+    saver = Checkpoint(ck["ckpt_next"] if ck else every_ckpt)
+    callbacks = [evaluator]
+    if a["bc_during"]["enabled"]:
+        b = a["bc_during"]
+        callbacks.append(aids.bc_during_callback(demo, venv, float(b["coef"]), int(b["steps"]), int(b["batch_size"]), float(b["anneal_timesteps"]), float(cfg["ppo"].get("learning_rate", 3e-4)), seed=seed))
     if callback is not None:
-        callbacks = [callbacks] + (list(callback) if isinstance(callback, (list, tuple)) else [callback])
-    model.learn(int(cfg["total_timesteps"]), callback=callbacks, progress_bar=progress_bar)
-    wall = time.time() - t0
+        callbacks += list(callback) if isinstance(callback, (list, tuple)) else [callback]
+    callbacks.append(saver)
+
+    def on_signal(signum, frame):
+        stop["signal"] = signum
+
+    old = {}
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, on_signal)
+    t0 = time.time()
+    try:
+        remaining = int(cfg["total_timesteps"]) - (model.num_timesteps if resume else 0)
+        model.learn(max(0, remaining), callback=callbacks, progress_bar=progress_bar, reset_num_timesteps=not resume)
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+    if stop["signal"] is not None:
+        saver.save()
+        venv.close()
+        raise Interrupted(f"stopped by signal {stop['signal']} at {saver.snap['num_timesteps']} env steps; checkpoint in {ckpt_dir}; continue with `deltahands train --resume {run_dir}`")
+    wall = wall0 + time.time() - t0
     s, d, metrics = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"], detail=True)
     curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, key: d, "wall_time": wall})
     model.save(os.path.join(run_dir, "model.zip"))
@@ -167,6 +322,10 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, 
         w.writerows(curve)
     env = cfg.get("env", {})
     _plot(curve, os.path.join(run_dir, "learning_curve.png"), f"{cfg['env_id'].split('/')[-1]}, {env.get('hand')}, {env.get('control')}", cfg["env_id"])
+    if starts is not None:
+        aid_report["curriculum"] = {"start_states": len(states), "episodes_started_from_demos": int(starts.started)}
+    if demo is not None:
+        aid_report["demos"] = {k: demo.summary[k] for k in ("episodes", "success_rate", "noise", "latent_fit_error_m") if k in demo.summary}
     summary = {
         "env_id": cfg["env_id"],
         "hand": env.get("hand"),
@@ -177,6 +336,8 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, 
         "timesteps": int(model.num_timesteps),
         "wall_time_s": wall,
         "env_steps_per_s": model.num_timesteps / wall,
+        "aids": {k: bool(a[k]["enabled"]) for k in ("bc", "bc_during", "curriculum")},
+        "aid_report": aid_report,
     }
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
@@ -196,3 +357,64 @@ def load_run(run_dir: str):
     norm.training = False
     norm.norm_reward = False
     return cfg, model, norm
+
+
+def evaluate_run(run_dir: str, episodes: int = 100, seed: int = 1_000_000, deterministic: bool = True) -> dict:
+    """Run a trained run's policy (its model, normalisation statistics and config) for
+    `episodes` episodes seeded `seed`, `seed + 1`, ... (one episode per seed, in batches of
+    at most the config's `num_envs` envs) and return the success rate, the mean return
+    (the env's own reward), the task's metrics and, per boolean info key, the fraction of
+    episodes in which it was true at some step (for the cloth, `pinched` is the pinch
+    rate)."""
+    from .sb3 import make_vec_env
+
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ArgumentError(f"argument `episodes`: expected an integer >= 1, got {episodes!r}")
+    if not os.path.isfile(os.path.join(run_dir, "model.zip")):
+        raise ArgumentError(f"argument `run_dir`: {run_dir!r} holds no trained model (model.zip; an unfinished run has only checkpoint/)")
+    cfg, model, norm = load_run(run_dir)
+    entry = tasks.get(cfg["env_id"])
+    n_max = int(cfg.get("num_envs", 64))
+    finals, returns, ever = [], [], {}
+    done_total = 0
+    while done_total < episodes:
+        n = min(n_max, episodes - done_total)
+        venv = make_vec_env(cfg["env_id"], num_envs=n, seed=int(seed) + done_total, **cfg.get("env", {}))
+        obs = venv.reset()
+        ret = np.zeros(n)
+        flags = None
+        alive = np.ones(n, bool)
+        while alive.any():
+            act, _ = model.predict(norm.normalize_obs(obs), deterministic=deterministic)
+            obs, rew, dones, infos = venv.step(act)
+            ret += np.where(alive, rew, 0.0)
+            for i in np.flatnonzero(alive):
+                info = infos[i]
+                if flags is None:
+                    flags = [k for k in venv.venv.info_keys if isinstance(info.get(k), bool) and k not in ("is_success", "physics_error")]
+                    ever_ep = np.zeros((n, len(flags)), bool)
+                for j, k in enumerate(flags):
+                    ever_ep[i, j] |= bool(info.get(k, False))
+                if dones[i]:
+                    finals.append({k: v for k, v in info.items() if k != "terminal_observation"})
+                    returns.append(float(ret[i]))
+                    for j, k in enumerate(flags):
+                        ever.setdefault(k, []).append(bool(ever_ep[i, j]))
+                    alive[i] = False
+        venv.close()
+        done_total += n
+    metrics = entry.metrics(finals)
+    return {
+        "run_dir": os.path.abspath(run_dir),
+        "env_id": cfg["env_id"],
+        "hand": cfg.get("env", {}).get("hand"),
+        "control": cfg.get("env", {}).get("control"),
+        "episodes": len(finals),
+        "seed": int(seed),
+        "deterministic": bool(deterministic),
+        "success_rate": float(np.mean([bool(f["is_success"]) for f in finals])),
+        "mean_return": float(np.mean(returns)),
+        "metrics": metrics,
+        "ever": {k: float(np.mean(v)) for k, v in ever.items()},
+        "physics_errors": int(sum(bool(f.get("physics_error")) for f in finals)),
+    }

@@ -39,6 +39,11 @@ tasks:
     set:
       <<: *tiny
       env.max_episode_steps: 40  # 2 s instead of 6.25 s: the evaluations stay short
+      # The shipped aids on a tiny budget: a few demos, a few BC epochs, their states.
+      aids.demos.episodes: 4
+      aids.bc.epochs: 2
+      aids.bc_during.steps: 2
+      aids.curriculum.episodes: 2
     action_spaces:
       - {name: paper-12, hand: paper-12}
       - {name: paper-9, hand: paper-9}

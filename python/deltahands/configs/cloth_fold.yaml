@@ -26,3 +26,14 @@ eval:
   episodes_during: 64
   episodes_final: 100
   seed: 1000000  # held-out seeds: training uses seed .. seed + num_envs - 1 and their resets
+# Training aids (deltahands.aids; docs/training.md): 200 scripted folds recorded at the
+# start in this action space with DART noise 0.05 on the executed actions, behaviour
+# cloning of the policy (and value) on them, a BC term after each PPO update, and 30% of
+# the training episodes started from states along the demos; both annealed linearly
+# towards 0 at 1M steps, so at the end of the 0.5M budget they are at half strength.
+# The task (reward, success, metrics) is the env's: the aids change only the training.
+aids:
+  demos: {episodes: 200, noise: 0.05}
+  bc: {enabled: true, epochs: 30}
+  bc_during: {enabled: true, coef: 1.0, steps: 10, anneal_timesteps: 1000000}
+  curriculum: {enabled: true, fraction: 0.3, anneal_timesteps: 1000000}
