@@ -5,7 +5,7 @@ platforms, the TPU tips and the task's bodies (boxes and cylinders, e.g. the cub
 goal as a green wireframe, or the bottle and its cap, whose side faces alternate in shade so
 that its turning shows) and the cloth mesh (the half that moves in a fold red, the other
 blue) with a perspective camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
-`render_mode="rgb_array"` (the README gives the measured frame rate) and needs no GPU, display
+`render_mode="rgb_array"` (docs/performance.md gives the measured frame rate) and needs no GPU, display
 or OpenGL.
 """
 

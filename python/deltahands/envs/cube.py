@@ -13,7 +13,7 @@ DOC = """
     9-actuator hand) holds a cube and must move it to a goal position and yaw. The cube
     (edge 28 to 32 mm, mass 20 to 40 g, friction 0.4 to 0.8, drawn per episode) is pinched by
     the fingers 20 mm above the table. Physics: rapier3d, 10 ms steps, 20 Hz control (5 physics
-    steps per env step), soft fingertips with the compliance documented in the README.
+    steps per env step), soft fingertips with the compliance documented in docs/physics.md.
 
     ## Action Space
     `Box(-1, 1, (k,), float32)`; finite actions outside [-1, 1] are clipped to the box, NaN or
