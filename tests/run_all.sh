@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# Every test of the project: Rust formatting, lints and tests, then the Python tests.
-# Needs the package installed (`pip install -e '.[dev]'`); `.ci/run` does both.
+# Every test of the project: Rust formatting, the docs site's links, Rust lints and tests,
+# then the Python tests. Needs the package installed (`pip install -e '.[dev,train,docs]'`);
+# `.ci/run` does both.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all -- --check
+# The docs site (mkdocs.yml) with --strict: a link to a missing page or file fails it.
+NO_MKDOCS_2_WARNING=1 python -m mkdocs build --strict --quiet
 cargo clippy --workspace --all-targets -- -D warnings
 # The binding crate links libpython, so its (nonexistent) Rust tests are skipped here;
 # it is exercised by pytest.

@@ -1,0 +1,65 @@
+"""MkDocs hooks of the docs site (mkdocs.yml names this file; it is not a page).
+
+- Files outside docs/ that the pages link to (training/README.md, training/results/...,
+  training/configs/...) are copied into the site at build time under the same path relative
+  to the repository, and links to them (`../training/...` from a page) are rewritten to that
+  copy, so one link works on the repository browser and on the site.
+- `<!-- env-docstring: NAME -->` in a page is replaced by the `DOC` string of
+  python/deltahands/envs/NAME.py (the env's docstring), read from the source with `ast`,
+  so the site needs no built extension.
+- reliability.md is added to the navigation when the page exists.
+"""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+import re
+import textwrap
+
+from mkdocs.structure.files import File
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# The trees outside docs/ that the site carries, and the kinds of files copied from them
+# (run outputs such as models are not in git and not linked).
+OUTSIDE = ("training",)
+SUFFIXES = {".md", ".png", ".gif", ".csv", ".json", ".yaml", ".yml", ".py"}
+MARKER = re.compile(r"<!-- env-docstring: (\w+) -->")
+
+
+def on_config(config):
+    if (ROOT / "docs" / "reliability.md").exists():
+        nav = config["nav"]
+        if not any(isinstance(item, dict) and "Reliability" in item for item in nav):
+            nav.insert(len(nav) - 2, {"Reliability": "reliability.md"})
+    return config
+
+
+def on_files(files, config):
+    for tree in OUTSIDE:
+        for path in sorted((ROOT / tree).rglob("*")):
+            rel = path.relative_to(ROOT).as_posix()
+            if path.is_file() and path.suffix in SUFFIXES and "__pycache__" not in rel:
+                files.append(File(rel, str(ROOT), config["site_dir"], config["use_directory_urls"]))
+    return files
+
+
+def on_page_markdown(markdown, page, config, files):
+    src = page.file.src_uri
+    if not src.startswith(tuple(t + "/" for t in OUTSIDE)):
+        # A page at depth d links to the repository root as d + 1 times "../"; the copies
+        # sit d times "../" away.
+        up = "../" * (src.count("/") + 1)
+        for tree in OUTSIDE:
+            markdown = markdown.replace(f"]({up}{tree}/", f"]({up[3:]}{tree}/")
+    return MARKER.sub(lambda m: env_docstring(m.group(1)), markdown)
+
+
+def env_docstring(name):
+    source = ROOT / "python" / "deltahands" / "envs" / f"{name}.py"
+    for node in ast.parse(source.read_text()).body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "DOC" for t in node.targets):
+            doc = textwrap.dedent(ast.literal_eval(node.value)).strip()
+            # The docstring's sections become subsections of the page's section.
+            return re.sub(r"^## ", "### ", doc, flags=re.M)
+    raise ValueError(f"{source}: no DOC string")
