@@ -1,8 +1,9 @@
 """MkDocs hooks of the docs site (mkdocs.yml names this file; it is not a page).
 
 - Files outside docs/ that the pages link to (training/README.md, training/results/...,
-  training/configs/...) are copied into the site at build time under the same path relative
-  to the repository, and links to them (`../training/...` from a page) are rewritten to that
+  training/configs/...) are copied into the site at build time under repo/, at their path in
+  the repository (repo/training/...; the prefix keeps training/README.md apart from the
+  page training.md), and links to them (`../training/...` from a page) are rewritten to the
   copy, so one link works on the repository browser and on the site.
 - `<!-- env-docstring: NAME -->` in a page is replaced by the `DOC` string of
   python/deltahands/envs/NAME.py (the env's docstring), read from the source with `ast`,
@@ -24,6 +25,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # (run outputs such as models are not in git and not linked).
 OUTSIDE = ("training",)
 SUFFIXES = {".md", ".png", ".gif", ".csv", ".json", ".yaml", ".yml", ".py"}
+PREFIX = "repo/"
 MARKER = re.compile(r"<!-- env-docstring: (\w+) -->")
 
 
@@ -40,18 +42,22 @@ def on_files(files, config):
         for path in sorted((ROOT / tree).rglob("*")):
             rel = path.relative_to(ROOT).as_posix()
             if path.is_file() and path.suffix in SUFFIXES and "__pycache__" not in rel:
-                files.append(File(rel, str(ROOT), config["site_dir"], config["use_directory_urls"]))
+                copy = File(rel, str(ROOT), config["site_dir"], config["use_directory_urls"])
+                # Served from PREFIX + its repository path, read from the repository.
+                copy.src_uri = PREFIX + rel
+                copy.abs_src_path = str(path)
+                files.append(copy)
     return files
 
 
 def on_page_markdown(markdown, page, config, files):
     src = page.file.src_uri
-    if not src.startswith(tuple(t + "/" for t in OUTSIDE)):
-        # A page at depth d links to the repository root as d + 1 times "../"; the copies
-        # sit d times "../" away.
+    if not src.startswith(PREFIX):
+        # A page at depth d reaches the repository root with d + 1 times "../" and the
+        # copies with d times "../" and the prefix.
         up = "../" * (src.count("/") + 1)
         for tree in OUTSIDE:
-            markdown = markdown.replace(f"]({up}{tree}/", f"]({up[3:]}{tree}/")
+            markdown = markdown.replace(f"]({up}{tree}/", f"]({up[3:]}{PREFIX}{tree}/")
     return MARKER.sub(lambda m: env_docstring(m.group(1)), markdown)
 
 
