@@ -47,6 +47,11 @@ def on_files(files, config):
                 copy.src_uri = PREFIX + rel
                 copy.abs_src_path = str(path)
                 files.append(copy)
+    seen = {}
+    for f in files:
+        if f.dest_uri in seen:
+            raise ValueError(f"{f.src_uri} and {seen[f.dest_uri]} would both be built to {f.dest_uri}")
+        seen[f.dest_uri] = f.src_uri
     return files
 
 
