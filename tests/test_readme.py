@@ -1,4 +1,5 @@
-"""The README's Python example must run as written."""
+"""The README: its Python examples run as written, it stays a front door, and every docs
+page it leads to is in the site's navigation."""
 
 import pathlib
 import re
@@ -13,3 +14,17 @@ def test_readme_python_examples_run(capsys):
         exec(compile(block, "README.md", "exec"), {})
     out = capsys.readouterr().out
     assert "4 9" in out and "124.1" in out and "expected shape (..., 9)" in out
+
+
+def test_readme_is_a_front_door():
+    lines = README.read_text().splitlines()
+    assert len(lines) <= 300, f"README.md has {len(lines)} lines; details belong in docs/"
+
+
+def test_every_docs_page_is_in_the_site_nav():
+    # reliability.md is added to the nav by docs/hooks.py when it exists.
+    docs = README.parent / "docs"
+    nav = (README.parent / "mkdocs.yml").read_text()
+    pages = {p.name for p in docs.glob("*.md")} - {"reliability.md"}
+    missing = sorted(p for p in pages if f": {p}" not in nav)
+    assert not missing, f"pages missing from the nav of mkdocs.yml: {missing}"
