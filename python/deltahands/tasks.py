@@ -7,11 +7,12 @@ config, its scripted policy, its metrics and its plot settings. Adding a task is
 module, its Rust module, and one line in each registry (:data:`MODULES` here, ``TASKS`` in
 ``crates/deltahands-sim/src/tasks/registry.rs``).
 
->>> import deltahands as dh
->>> [t.name for t in dh.tasks.entries()]
-['cube', 'cap', 'cloth']
->>> dh.tasks.default_config("cloth")["reward"]["fold"]
-10.0
+Examples:
+    >>> import deltahands as dh
+    >>> [t.name for t in dh.tasks.entries()]
+    ['cube', 'cap', 'cloth']
+    >>> dh.tasks.default_config("cloth")["reward"]["fold"]
+    10.0
 """
 
 from __future__ import annotations
