@@ -1,5 +1,5 @@
-"""The README: its Python examples run as written, it stays a front door, and every docs
-page it leads to is in the site's navigation."""
+"""The README: its Python examples run as written, its links resolve, it stays a front door,
+and every docs page it leads to is in the site's navigation."""
 
 import pathlib
 import re
@@ -28,3 +28,14 @@ def test_every_docs_page_is_in_the_site_nav():
     pages = {p.name for p in docs.glob("*.md")} - {"reliability.md"}
     missing = sorted(p for p in pages if f": {p}" not in nav)
     assert not missing, f"pages missing from the nav of mkdocs.yml: {missing}"
+
+
+def test_readme_links_resolve():
+    # The docs site checks its own links (mkdocs build --strict); the README is not part of
+    # it, so its relative links and pictures are checked here.
+    text = README.read_text()
+    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text) + re.findall(r'<img src="([^"]+)"', text)
+    relative = [t for t in targets if "://" not in t]
+    assert relative, "the README links into the repository"
+    missing = [t for t in relative if not (README.parent / t).exists()]
+    assert not missing, f"README links to missing files: {missing}"
