@@ -130,11 +130,11 @@ class Teacher:
 
 
 def _minari():
-    # Minari is in the `train` extra and needs Python >= 3.11; the envs themselves do not.
+    # Minari is in the `train` extra, not a dependency of the envs.
     try:
         import minari
     except ImportError as e:
-        raise ImportError("deltahands datasets need minari (Python >= 3.11): pip install 'deltahands[train]'") from e
+        raise ImportError("deltahands datasets need minari: pip install 'deltahands[train]'") from e
     return minari
 
 
