@@ -133,3 +133,13 @@ def test_a_killed_run_resumes_to_the_uninterrupted_schedule(tmp_path):
     b = (run / "eval.csv").read_text().splitlines()
     steps = lambda lines: [int(x.split(",")[0]) for x in lines[1:]]
     assert steps(a) == steps(b)  # each evaluation once, on the same schedule
+
+
+def test_the_committed_cloth_model_reproduces_its_success_rate():
+    """training/README.md reports 85% success for the committed headline model on the 100
+    held-out seeds 1,000,000 to 1,000,099; the simulator is deterministic, so the same
+    build gives exactly that, and another machine within two binomial standard errors."""
+    run = os.path.join(os.path.dirname(__file__), "..", "training", "results", "cloth_fold", "headline")
+    r = train.evaluate_run(run, episodes=100, seed=1_000_000)
+    assert r["episodes"] == 100 and r["physics_errors"] == 0
+    assert abs(r["success_rate"] - 0.85) <= 2 * (0.85 * 0.15 / 100) ** 0.5, r
