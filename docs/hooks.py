@@ -4,7 +4,8 @@
   training/configs/...) are copied into the site at build time under repo/, at their path in
   the repository (repo/training/...; the prefix keeps training/README.md apart from the
   page training.md), and links to them (`../training/...` from a page) are rewritten to the
-  copy, so one link works on the repository browser and on the site.
+  copy, so one link works on the repository browser and on the site; the copies' own
+  links into docs/ (`../docs/training.md`) are pointed at the pages.
 - `<!-- env-docstring: NAME -->` in a page is replaced by the `DOC` string of
   python/deltahands/envs/NAME.py (the env's docstring), read from the source with `ast`,
   so the site needs no built extension.
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import ast
 import pathlib
+import posixpath
 import re
 import textwrap
 
@@ -27,6 +29,7 @@ OUTSIDE = ("training",)
 SUFFIXES = {".md", ".png", ".gif", ".csv", ".json", ".yaml", ".yml", ".py"}
 PREFIX = "repo/"
 MARKER = re.compile(r"<!-- env-docstring: (\w+) -->")
+LINK = re.compile(r"(\]\()([^)#\s]+)((?:#[^)\s]*)?\))")
 
 
 def on_config(config):
@@ -63,7 +66,20 @@ def on_page_markdown(markdown, page, config, files):
         up = "../" * (src.count("/") + 1)
         for tree in OUTSIDE:
             markdown = markdown.replace(f"]({up}{tree}/", f"]({up[3:]}{PREFIX}{tree}/")
+    else:
+        markdown = LINK.sub(lambda m: to_docs_page(m, src), markdown)
     return MARKER.sub(lambda m: env_docstring(m.group(1)), markdown)
+
+
+def to_docs_page(match, src):
+    """A copy's link into docs/ (`../docs/training.md` from training/README.md), rewritten
+    to the page itself: the copy sits under PREFIX, the pages at the site's root."""
+    target = match.group(2)
+    repo_path = posixpath.normpath(posixpath.join(posixpath.dirname(src[len(PREFIX) :]), target))
+    if "://" in target or not repo_path.startswith("docs/"):
+        return match.group(0)
+    page = repo_path[len("docs/") :]
+    return match.group(1) + posixpath.relpath(page, posixpath.dirname(src)) + match.group(3)
 
 
 def env_docstring(name):
