@@ -33,8 +33,10 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
-# MkDocs' default validation: a link to a missing file is a warning, which --strict makes
-# an error; links to folders (training/results/cube_reposition/) stay allowed.
+# A link to a missing file or anchor is a warning, which --strict makes an error; links to
+# folders (training/results/cube_reposition/) stay allowed.
+validation:
+  anchors: warn
 nav:
   - Home: index.md
   - Hands and kinematics: hands.md
