@@ -102,8 +102,10 @@ def test_a_termination_on_the_last_step_is_also_a_truncation():
 def test_gymnasium_vector_observation_wrappers_run_in_next_step_mode():
     from gymnasium.wrappers import vector as vw
 
-    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode="NextStep")
     for wrap in (vw.NormalizeObservation, vw.FlattenObservation, lambda e: vw.DtypeObservation(e, np.float64), lambda e: vw.TransformObservation(e, lambda o: 2 * o)):
+        # A new env for each wrapper: in gymnasium 1.2 a vector wrapper that is garbage
+        # collected closes the env it wraps (VectorEnv.__del__, which 1.4 no longer has).
+        env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode="NextStep")
         w = wrap(env)
         w.reset(seed=0)
         for _ in range(3):
