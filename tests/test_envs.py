@@ -160,6 +160,20 @@ def test_single_env_pickles_its_arguments(env_id):
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
+def test_single_env_takes_a_positional_config_dict(env_id):
+    """RLlib's single-env mode calls the class with its env_config positionally."""
+    cls = dh.tasks.get(env_id).classes()[0]
+    a, b = cls({"hand": "paper-5", "max_episode_steps": 7}), cls(hand="paper-5", max_episode_steps=7)
+    assert a.hand.num_actuators == 5 and a.max_episode_steps == b.max_episode_steps == 7
+    assert np.array_equal(a.reset(seed=3)[0], b.reset(seed=3)[0])
+    assert cls({"hand": "paper-5"}, hand="paper-12").hand.num_actuators == 12  # keywords win
+    with pytest.raises(dh.ArgumentError, match="argument `config`"):
+        cls("paper-5")
+    with pytest.raises(dh.ArgumentError, match="unknown keyword argument"):
+        cls({"hands": "paper-5"})
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
 def test_async_vectorization_works(env_id):
     env = gym.make_vec(env_id, num_envs=2, vectorization_mode="async")
     obs, _ = env.reset(seed=0)
