@@ -23,8 +23,12 @@ class ArgumentError(DeltaHandsError, ValueError):
     """A call argument has the wrong shape, dtype, a non-finite value or is out of range."""
 
 
+class MissingExtraError(DeltaHandsError, ImportError):
+    """A feature needs an optional extra that is not installed; the message says which."""
+
+
 class ClosedEnvironmentError(DeltaHandsError, _gym_error.ClosedEnvironmentError):
     """A call on an env after its `close()` (also Gymnasium's ClosedEnvironmentError)."""
 
 
-__all__ = ["DeltaHandsError", "ConfigError", "UnknownNameError", "ArgumentError", "ClosedEnvironmentError"]
+__all__ = ["DeltaHandsError", "ConfigError", "UnknownNameError", "ArgumentError", "ClosedEnvironmentError", "MissingExtraError"]
