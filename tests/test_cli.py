@@ -29,3 +29,16 @@ def test_workspace_bad_hand_is_a_clean_error(hand):
     r = run("workspace", "--hand", hand)
     assert r.returncode == 2
     assert "error" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_train_with_the_rllib_backend_needs_its_extra_or_the_backend():
+    r = run("train", "--num-env-runners", "2", "--timesteps", "10")
+    assert r.returncode != 0 and "--address and --num-env-runners need --backend rllib" in r.stderr
+    try:
+        import ray  # noqa: F401
+
+        pytest.skip("ray is installed: tests/test_rllib.py runs the backend")
+    except ImportError:
+        pass
+    r = run("train", "--backend", "rllib", "--timesteps", "10")
+    assert r.returncode == 2 and "pip install 'deltahands[rllib]'" in r.stderr and "Traceback" not in r.stderr

@@ -73,9 +73,16 @@ def _train(args) -> int:
     cfg = load_config(args.config, overrides, task=args.task)
     from . import tasks
 
-    run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}")
+    run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}" + ("-rllib" if args.backend == "rllib" else ""))
     print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
-    s = train(cfg, run_dir, progress_bar=not args.no_progress)
+    if args.backend == "rllib":  # Ray RLlib (docs/rllib.md)
+        from . import rllib
+
+        s = rllib.train(cfg, run_dir, address=args.address, num_env_runners=args.num_env_runners, progress_bar=not args.no_progress)
+    else:
+        if args.address is not None or args.num_env_runners != 0:
+            raise SystemExit("deltahands train: --address and --num-env-runners need --backend rllib")
+        s = train(cfg, run_dir, progress_bar=not args.no_progress)
     print(f"success rate on {s['eval_episodes']} held-out episodes: {100 * s['success_rate']:.0f}%")
     print(tasks.get(cfg["env_id"]).describe(s))
     print(f"env steps/s: {s['env_steps_per_s']:.0f}, wall time: {s['wall_time_s'] / 60:.1f} min")
@@ -169,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--plot-dir", help="save PNG figures here")
     c.add_argument("--grid", type=int, help="actuation grid points per axis (default 5, the paper's grid)")
     c.set_defaults(func=_characterize)
-    t = sub.add_parser("train", help="train PPO (stable-baselines3) on a DeltaHands env")
+    t = sub.add_parser("train", help="train PPO (stable-baselines3, or Ray RLlib with --backend rllib) on a DeltaHands env")
     t.add_argument("--task", default="cube", choices=task_names, help="the task whose shipped config to use (default cube); ignored with --config")
     t.add_argument("--config", help="YAML config (default: the shipped config of --task)")
     t.add_argument("--hand", help="override env.hand (preset or TOML path)")
@@ -179,6 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config key, e.g. ppo.learning_rate=1e-4")
     t.add_argument("--run-dir", help="output directory (default runs/<task>-<hand>-<control>-s<seed>)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--backend", default="sb3", choices=["sb3", "rllib"], help="stable-baselines3 on this machine (default) or Ray RLlib on a Ray cluster (the [rllib] extra; docs/rllib.md)")
+    t.add_argument("--address", help="rllib: the Ray cluster to use (auto, HOST:PORT or ray://HOST:10001; default: start a local one)")
+    t.add_argument("--num-env-runners", type=int, default=0, metavar="K", help="rllib: remote env runners, 1 CPU each, sharing the config's num_envs (default 0: the driver samples)")
     t.set_defaults(func=_train)
     b = sub.add_parser("benchmark", help="run a suite of PPO runs (tasks x action spaces x seeds), resuming where it stopped")
     b.add_argument("suite", help="suite YAML (training/suites/paper.yaml) or a name in training/suites/ (smoke, paper)")
