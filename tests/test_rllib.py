@@ -62,13 +62,22 @@ def test_the_creator_returns_the_native_vector_env_in_next_step_mode():
     from gymnasium.vector import AutoresetMode
 
     vec = dr.make_env("DeltaHands/CapTwist-v0", {"num_envs": 3, "max_episode_steps": 20, "hand": "paper-12"})
-    assert isinstance(vec, dh.envs.cap.CapTwistVectorEnv)
-    assert (vec.num_envs, vec.num_threads, vec.max_episode_steps, vec.hand.name) == (3, 1, 20, "paper-12")
+    native = vec.unwrapped
+    assert isinstance(native, dh.envs.cap.CapTwistVectorEnv)
+    assert (vec.num_envs, native.num_threads, native.max_episode_steps, native.hand.name) == (3, 1, 20, "paper-12")
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     single = dr.make_env("DeltaHands/CapTwist-v0", {"max_episode_steps": 20})
     assert isinstance(single.unwrapped, dh.envs.cap.CapTwistEnv) and single.spec.max_episode_steps == 20
     with pytest.raises(dh.ArgumentError, match="autoreset_mode.*NextStep"):
         dr.make_env("DeltaHands/CapTwist-v0", {"num_envs": 2, "autoreset_mode": "SameStep"})
+
+
+def test_env_runners_get_disjoint_seeds():
+    """RLlib resets runner k with seed + k: its batch is then slice k of one batch."""
+    whole, _ = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=9, vectorization_mode="vector_entry_point").reset(seed=21)
+    for k in range(3):
+        obs, _ = dr.make_env("DeltaHands/CubeReposition-v0", {"num_envs": 3}).reset(seed=7 + k)
+        assert np.array_equal(obs, whole[3 * k : 3 * k + 3])
 
 
 def test_the_ppo_config_comes_from_the_task_yaml():
@@ -96,6 +105,7 @@ def test_the_ppo_config_comes_from_the_task_yaml():
     [
         ({"ppo.use_sde": True}, "use_sde"),
         ({"ppo.policy_kwargs.ortho_init": False}, "ortho_init"),
+        ({"num_envs": 8}, r"ppo.batch_size \(2048\) must be at most the train batch, ppo.n_steps x num_envs \(64 x 8 = 512\)"),
         ({"rllib": {"sampling": {}}}, "allowed methods"),
         ({"rllib": {"training": {"no_such_argument": 1}}}, r"PPOConfig.training\(\)"),
     ],
@@ -132,7 +142,7 @@ def test_plain_id_on_remote_env_runners(cluster):
 def test_train_command_on_the_cluster(cluster, tmp_path):
     """`deltahands train --backend rllib --address ADDR` in a new driver process, env runners
     on both nodes; the run directory's checkpoint gives the policy back without a cluster,
-    and it scores what the run scored."""
+    it scores what the run scored, and `deltahands enjoy` replays it."""
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "deltahands.cli", "train", "--backend", "rllib", "--address", cluster.address, "--num-env-runners", "2", "--timesteps", "1500", "--run-dir", str(run), "--no-progress"]
     cmd += ["--set", "num_envs=8", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=256", "--set", "eval.every_timesteps=1000", "--set", "eval.episodes_during=8", "--set", "eval.episodes_final=16"]
@@ -151,6 +161,9 @@ def test_train_command_on_the_cluster(cluster, tmp_path):
     cfg, policy = dr.load_policy(str(run))
     rate, metrics = dr.evaluate(policy, cfg, 16, cfg["eval"]["seed"])
     assert (rate, metrics["goal_distance"]) == (s["success_rate"], s["final_pose_error_m"])
+    from deltahands.enjoy import enjoy
+
+    assert len(enjoy(str(run), episodes=1)) > 10  # the replay reads the RLlib run too
 
 
 def test_vector_mode_episode_lengths_on_two_nodes(cluster):
@@ -213,5 +226,7 @@ def test_same_step_vector_env_would_lose_a_step_per_episode(cluster):
 def test_a_cluster_without_cpus_for_the_env_runners_is_refused(cluster, tmp_path):
     with pytest.raises(dh.ArgumentError, match="3 env runners need 3 CPUs.*has 2 free"):
         dr.train(cap_config(), str(tmp_path / "run"), num_env_runners=3)
+    with pytest.raises(dh.ArgumentError, match="1 env runners and 2 learners need 3 CPUs"):
+        dr.train(cap_config(rllib={"learners": {"num_learners": 2}}), str(tmp_path / "run"), num_env_runners=1)
     with pytest.raises(dh.ArgumentError, match="not an RLlib PPO checkpoint"):
         dr.Policy.from_checkpoint(str(tmp_path))

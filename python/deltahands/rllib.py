@@ -10,7 +10,8 @@ returns:
 - called with ``num_envs`` (RLlib's ``gym_env_vectorize_mode="vector_entry_point"``, what
   `ppo_config` sets): the native vector env, one Rust batch per env runner, in Gymnasium's
   NEXT_STEP autoreset mode, the mode RLlib's env runners assume (in same-step mode every
-  episode would lose its last step);
+  episode would lose its last step), its seeds spread so that no two runners share one
+  (`RunnerSeeds`);
 - called without (RLlib's default ``"sync"`` mode, one creator call per sub-env): the single
   env through ``gymnasium.make``.
 
@@ -31,6 +32,7 @@ import math
 import os
 import time
 
+import gymnasium as gym
 import numpy as np
 import yaml
 
@@ -72,8 +74,6 @@ def make_env(env_id: str, env_config=None):
     """The env of `env_id` for an RLlib env runner: the native vector env in NEXT_STEP mode
     when `env_config` has ``num_envs`` (RLlib's vector entry point adds it), else the single
     env through ``gymnasium.make``. The other keys of `env_config` are the env's arguments."""
-    import gymnasium as gym
-
     import deltahands  # noqa: F401  (registers the Gymnasium ids in this worker)
 
     kwargs = dict(env_config or {})
@@ -85,7 +85,20 @@ def make_env(env_id: str, env_config=None):
     mode = kwargs.pop("autoreset_mode", AUTORESET_MODE)
     if str(getattr(mode, "value", mode)) != AUTORESET_MODE:
         raise ArgumentError(f"argument `autoreset_mode`: RLlib's env runners need {AUTORESET_MODE!r} (next-step autoreset), got {mode!r}")
-    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", autoreset_mode=AUTORESET_MODE, **kwargs)
+    return RunnerSeeds(gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", autoreset_mode=AUTORESET_MODE, **kwargs))
+
+
+class RunnerSeeds(gym.vector.VectorWrapper):
+    """Env i of a runner's batch seeded ``seed * num_envs + i``. RLlib resets env runner k's
+    vector env with ``seed + k``, and the native batch seeds env i with ``seed + i``: runners
+    k and k + 1 would share all but one of their envs' seeds, and so their episodes' starts.
+    With this, runner k's batch is slice k of one batch of ``(K + 1) * num_envs`` envs seeded
+    ``seed * num_envs`` (slice 0 is the driver's, which samples only with 0 env runners)."""
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            seed = int(seed) * self.num_envs % 2**63
+        return self.env.reset(seed=seed, options=options)
 
 
 def _one_torch_thread():
@@ -144,9 +157,12 @@ def rllib_settings(cfg: dict, num_env_runners: int = 0) -> dict:
         hidden = hidden["pi"]
     per_runner = _envs_per_runner(cfg, num_env_runners)
     nrm = cfg.get("normalize", {}) or {}
+    batch = n_steps * per_runner * max(1, num_env_runners)
+    if int(ppo.get("batch_size", 128)) > batch:
+        raise ConfigError(f"config: ppo.batch_size ({ppo['batch_size']}) must be at most the train batch, ppo.n_steps x num_envs ({n_steps} x {per_runner * max(1, num_env_runners)} = {batch})")
     training = {PPO_KEYS[k]: v for k, v in ppo.items() if k in PPO_KEYS}
     training.update(
-        train_batch_size_per_learner=n_steps * per_runner * max(1, num_env_runners),
+        train_batch_size_per_learner=batch,
         vf_clip_param=float("inf") if vf_clip is None else float(vf_clip),
         use_kl_loss=False,
     )
@@ -292,8 +308,6 @@ def evaluate(policy, cfg: dict, episodes: int, seed: int) -> tuple[float, dict]:
     """Success rate and the task's metrics (`deltahands.tasks`) of `policy` over `episodes`
     episodes of the native vector env seeded `seed, seed + 1, ...` (the held-out seeds; the
     same episodes as the SB3 backend's evaluation)."""
-    import gymnasium as gym
-
     n = min(int(episodes), int(cfg["num_envs"]))
     env = gym.make_vec(cfg["env_id"], num_envs=n, vectorization_mode="vector_entry_point", **(cfg.get("env", {}) or {}))
     obs, _ = env.reset(seed=int(seed))
@@ -307,22 +321,34 @@ def evaluate(policy, cfg: dict, episodes: int, seed: int) -> tuple[float, dict]:
     return float(np.mean([f["is_success"] for f in finals])), tasks.get(cfg["env_id"]).metrics(finals)
 
 
-def _connect(address: str | None, num_env_runners: int):
+def _cpus(settings: dict) -> tuple[float, str]:
+    """The CPUs the env runners and the remote learners of `settings` claim, and who."""
+    r, l = settings["env_runners"], settings.get("learners", {})
+    runners = r["num_env_runners"] * r.get("num_cpus_per_env_runner", 1)
+    learners = l.get("num_learners", 0)
+    per_learner = l.get("num_cpus_per_learner", "auto")
+    learners_cpus = learners * (1 if per_learner == "auto" else per_learner)
+    who = f"{r['num_env_runners']} env runners" + (f" and {learners} learners" if learners else "")
+    return runners + learners_cpus, who
+
+
+def _connect(address: str | None, settings: dict) -> bool:
     """Connect to the cluster at `address` (None: start a local one); returns whether this
-    call started the connection. Refuses a cluster without the CPUs for the env runners,
-    on which RLlib would wait for ever."""
+    call started the connection. Refuses a cluster without the CPUs for the env runners
+    and learners, for which RLlib would wait for ever."""
+    need, who = _cpus(settings)
     started = not ray.is_initialized()
     if started:
         if address is None:
-            ray.init(num_cpus=max(num_env_runners, os.cpu_count() or 1), include_dashboard=False)
+            ray.init(num_cpus=max(math.ceil(need), os.cpu_count() or 1), include_dashboard=False)
         else:
             ray.init(address=address)
     free = ray.available_resources().get("CPU", 0.0)
-    if num_env_runners > free:
+    if need > free:
         if started:
             ray.shutdown()
         where = f"the cluster at {address}" if address else "the Ray cluster"
-        raise ArgumentError(f"argument `num_env_runners`: {num_env_runners} env runners need {num_env_runners} CPUs, {where} has {free:g} free")
+        raise ArgumentError(f"argument `num_env_runners`: {who} need {need:g} CPUs, {where} has {free:g} free")
     return started
 
 
@@ -358,7 +384,7 @@ def train(cfg: dict, run_dir: str, address: str | None = None, num_env_runners: 
     import torch
 
     torch.set_num_threads(1)
-    started = _connect(address, num_env_runners)
+    started = _connect(address, settings)
     try:
         algo = config.build_algo()
         try:
@@ -451,4 +477,4 @@ def _write_csv(path, rows):
 
 register_envs()
 
-__all__ = ["make_env", "register_envs", "rllib_settings", "ppo_config", "train", "Policy", "load_policy", "evaluate", "AUTORESET_MODE", "PPO_KEYS", "RLLIB_SECTIONS"]
+__all__ = ["make_env", "RunnerSeeds", "register_envs", "rllib_settings", "ppo_config", "train", "Policy", "load_policy", "evaluate", "AUTORESET_MODE", "PPO_KEYS", "RLLIB_SECTIONS"]
