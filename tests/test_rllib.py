@@ -84,7 +84,7 @@ def test_the_ppo_config_comes_from_the_task_yaml():
     cfg = load_config(None, {"rllib": {"training": {"kl_coeff": 0.3}, "rl_module": {"model_config": {"fcnet_activation": "relu"}}}}, task="cube")
     s = dr.rllib_settings(cfg, num_env_runners=3)
     p = cfg["ppo"]
-    assert s["environment"] == {"env": "DeltaHands/CubeReposition-v0", "env_config": cfg["env"]}
+    assert s["environment"] == {"env": "DeltaHands/CubeReposition-v0", "env_config": cfg["env"], "normalize_actions": False, "clip_actions": False}
     assert s["env_runners"]["num_envs_per_env_runner"] == 22  # 64 envs over 3 runners, rounded up
     assert s["env_runners"]["rollout_fragment_length"] == p["n_steps"]
     t = s["training"]
@@ -172,6 +172,9 @@ def test_vector_mode_episode_lengths_on_two_nodes(cluster):
     algo = dr.ppo_config(cap_config(), num_env_runners=2).build_algo()
     try:
         assert len(set(runner_nodes(algo))) == 2
+        # The config's log_std_init, in the learner and in both runners.
+        assert (algo.get_module().pi.log_std == -1.0).all()
+        assert algo.env_runner_group.foreach_env_runner(lambda w: w.module.pi.log_std.tolist(), local_env_runner=False) == [[-1.0] * 9] * 2
         for _ in range(2):
             er = algo.train()["env_runners"]
             assert er["num_episodes"] >= 4

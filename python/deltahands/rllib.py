@@ -49,8 +49,8 @@ except ImportError as exc:
 AUTORESET_MODE = "NextStep"
 
 #: The task YAML's ``ppo:`` keys (stable-baselines3's names) and RLlib's
-#: ``PPOConfig.training`` argument each sets. ``n_steps``, ``batch_size`` and ``policy_kwargs``
-#: are mapped apart (`rllib_settings`).
+#: ``PPOConfig.training`` argument each sets; ``n_steps``, ``clip_range_vf`` and
+#: ``policy_kwargs`` are mapped apart (`rllib_settings`).
 PPO_KEYS = {
     "learning_rate": "lr",
     "gamma": "gamma",
@@ -167,7 +167,9 @@ def rllib_settings(cfg: dict, num_env_runners: int = 0) -> dict:
         use_kl_loss=False,
     )
     out = {
-        "environment": {"env": cfg["env_id"], "env_config": dict(cfg.get("env", {}) or {})},
+        # The env clips finite actions to its box [-1, 1] itself, which is all that RLlib's
+        # per-env unsquashing would do to them (at an eighth of the sampling time).
+        "environment": {"env": cfg["env_id"], "env_config": dict(cfg.get("env", {}) or {}), "normalize_actions": False, "clip_actions": False},
         "env_runners": {
             "num_env_runners": num_env_runners,
             "num_envs_per_env_runner": per_runner,
@@ -203,7 +205,9 @@ def ppo_config(cfg: dict, num_env_runners: int = 0):
     s = rllib_settings(cfg, num_env_runners)
     config = PPOConfig().framework("torch")
     filt = s.pop("observation_filter")
-    s.pop("log_std_init")
+    log_std = s.pop("log_std_init")
+    if log_std is not None:
+        config = config.callbacks(on_algorithm_init=functools.partial(_set_log_std, float(log_std)))
     if filt is not None:
         s["env_runners"]["env_to_module_connector"] = functools.partial(_observation_filter, filt["clip_by_value"])
     s["rl_module"]["model_config"] = DefaultModelConfig(**s["rl_module"]["model_config"])
@@ -221,9 +225,10 @@ def _observation_filter(clip, env=None, spaces=None, device=None):
     return MeanStdFilter(clip_by_value=clip)
 
 
-def _set_log_std(algo, value: float) -> None:
+def _set_log_std(value: float, *, algorithm, **kwargs) -> None:
     """Start the state-independent log std at `value` (SB3's ``log_std_init``) in the learner
-    and every env runner."""
+    and every env runner: RLlib's ``on_algorithm_init`` callback (a restored checkpoint's
+    weights are loaded after it)."""
 
     def fill(learner):
         import torch
@@ -232,8 +237,8 @@ def _set_log_std(algo, value: float) -> None:
             for module in learner.module.values():
                 module.pi.log_std.fill_(value)
 
-    algo.learner_group.foreach_learner(fill)
-    algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group, inference_only=True, timeout_seconds=60.0)
+    algorithm.learner_group.foreach_learner(fill)
+    algorithm.env_runner_group.sync_weights(from_worker_or_learner_group=algorithm.learner_group, inference_only=True, timeout_seconds=60.0)
 
 
 class Policy:
@@ -397,8 +402,6 @@ def train(cfg: dict, run_dir: str, address: str | None = None, num_env_runners: 
 
 
 def _train_loop(algo, cfg, settings, run_dir, progress_bar, plot) -> dict:
-    if settings["log_std_init"] is not None:
-        _set_log_std(algo, float(settings["log_std_init"]))
     # The nodes the env runners run on (the driver's when it samples itself).
     runner_nodes = algo.env_runner_group.foreach_env_runner(lambda w: ray.get_runtime_context().get_node_id(), local_env_runner=algo.env_runner_group.num_remote_env_runners() == 0)
     ev = cfg["eval"]
