@@ -34,6 +34,8 @@ def test_workspace_bad_hand_is_a_clean_error(hand):
 def test_train_with_the_rllib_backend_needs_its_extra_or_the_backend():
     r = run("train", "--num-env-runners", "2", "--timesteps", "10")
     assert r.returncode != 0 and "--address and --num-env-runners need --backend rllib" in r.stderr
+    r = run("train", "--backend", "rllib", "--resume", "runs/x")
+    assert r.returncode != 0 and "--resume continues an SB3 run" in r.stderr and "Traceback" not in r.stderr
     try:
         import ray  # noqa: F401
 

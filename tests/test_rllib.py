@@ -139,10 +139,11 @@ def test_plain_id_on_remote_env_runners(cluster):
         algo.stop()
 
 
-def test_train_command_on_the_cluster(cluster, tmp_path):
+def test_train_command_on_the_cluster(cluster, tmp_path, capsys):
     """`deltahands train --backend rllib --address ADDR` in a new driver process, env runners
     on both nodes; the run directory's checkpoint gives the policy back without a cluster,
-    it scores what the run scored, and `deltahands enjoy` replays it."""
+    it scores what the run scored, `deltahands enjoy` replays it and `deltahands evaluate`
+    evaluates it (deterministic and stochastic)."""
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "deltahands.cli", "train", "--backend", "rllib", "--address", cluster.address, "--num-env-runners", "2", "--timesteps", "1500", "--run-dir", str(run), "--no-progress"]
     cmd += ["--set", "num_envs=8", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=256", "--set", "eval.every_timesteps=1000", "--set", "eval.episodes_during=8", "--set", "eval.episodes_final=16"]
@@ -161,9 +162,25 @@ def test_train_command_on_the_cluster(cluster, tmp_path):
     cfg, policy = dr.load_policy(str(run))
     rate, metrics = dr.evaluate(policy, cfg, 16, cfg["eval"]["seed"])
     assert (rate, metrics["goal_distance"]) == (s["success_rate"], s["final_pose_error_m"])
+    from deltahands.cli import main
     from deltahands.enjoy import enjoy
+    from deltahands.train import evaluate_run
 
     assert len(enjoy(str(run), episodes=1)) > 10  # the replay reads the RLlib run too
+    # `deltahands evaluate` too: the first episode of each of 4 envs seeded 7 to 10.
+    r = evaluate_run(str(run), episodes=4, seed=7)
+    env = gym.make_vec(cfg["env_id"], num_envs=4, vectorization_mode="vector_entry_point", **cfg["env"])
+    obs, _ = env.reset(seed=7)
+    finals, alive = [None] * 4, np.ones(4, bool)
+    while alive.any():
+        obs, _, term, trunc, info = env.step(policy(obs))
+        for i in np.flatnonzero((term | trunc) & alive):
+            finals[i], alive[i] = {k: info["final_info"][k][i].item() for k in env.info_keys}, False
+    assert (r["episodes"], r["success_rate"]) == (4, np.mean([f["is_success"] for f in finals]))
+    assert r["metrics"] == pytest.approx(dh.tasks.get(cfg["env_id"]).metrics(finals), rel=1e-9)
+    assert main(["evaluate", str(run), "--episodes", "4", "--seed", "7", "--stochastic", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert (out["episodes"], out["deterministic"]) == (4, False) and out["metrics"] != r["metrics"]
 
 
 def test_vector_mode_episode_lengths_on_two_nodes(cluster):

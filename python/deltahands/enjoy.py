@@ -7,20 +7,10 @@ import numpy as np
 
 
 def enjoy(run_dir: str, episodes: int = 3, gif: str | None = None, mp4: str | None = None, seed: int = 2_000_000, fps: int = 20):
-    import json
-    import os
+    from .train import load_actor
 
-    summary = os.path.join(run_dir, "summary.json")
-    if os.path.exists(summary) and json.load(open(summary)).get("backend") == "rllib":
-        from .rllib import load_policy
-
-        cfg, policy = load_policy(run_dir)
-        act = lambda o: policy(o[None])[0]  # noqa: E731
-    else:
-        from .train import load_run
-
-        cfg, model, norm = load_run(run_dir)
-        act = lambda o: model.predict(norm.normalize_obs(o[None]), deterministic=True)[0][0]  # noqa: E731
+    cfg, policy = load_actor(run_dir)
+    act = lambda o: policy(o[None])[0]  # noqa: E731
     env = gym.make(cfg["env_id"], render_mode="rgb_array", **cfg.get("env", {}))
     frames, wins = [], 0
     for ep in range(episodes):

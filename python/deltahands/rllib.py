@@ -242,15 +242,17 @@ def _set_log_std(value: float, *, algorithm, **kwargs) -> None:
 
 
 class Policy:
-    """The deterministic policy of an RLlib run: observations ``(n, d)`` -> actions
-    ``(n, k)`` in [-1, 1] (the Gaussian's mean), through RLlib's own observation filter and
+    """The policy of an RLlib run: observations ``(n, d)`` -> actions ``(n, k)`` in
+    [-1, 1] (by default deterministic, the Gaussian's mean), through RLlib's own observation filter and
     network. A `policy=` for `deltahands.train.evaluate` and the scripted-policy tools."""
 
     def __init__(self, module, obs_filter=None):
         self.module = module
         self.obs_filter = obs_filter
 
-    def __call__(self, obs) -> np.ndarray:
+    def __call__(self, obs, deterministic: bool = True) -> np.ndarray:
+        """Actions for `obs`: the Gaussian's mean, or with ``deterministic=False`` a sample
+        of it (torch's global random state), clipped to the action box."""
         import torch
 
         o = np.asarray(obs, np.float32)
@@ -259,7 +261,7 @@ class Policy:
         with torch.no_grad():
             out = self.module.forward_inference({"obs": torch.as_tensor(o)})
             dist = self.module.get_inference_action_dist_cls().from_logits(out["action_dist_inputs"])
-            a = dist.to_deterministic().sample().numpy()
+            a = (dist.to_deterministic() if deterministic else dist).sample().numpy()
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
     @classmethod

@@ -359,6 +359,25 @@ def load_run(run_dir: str):
     return cfg, model, norm
 
 
+def load_actor(run_dir: str, deterministic: bool = True):
+    """The config and the policy ``act(obs (n, d)) -> actions (n, k)`` of a finished run of
+    either backend: SB3's model and normalisation statistics, or, when ``summary.json`` says
+    ``backend: rllib``, the RLlib checkpoint (`deltahands.rllib.load_policy`)."""
+    summary = os.path.join(run_dir, "summary.json")
+    if os.path.isfile(summary):
+        with open(summary) as f:
+            backend = json.load(f).get("backend", "sb3")
+        if backend == "rllib":
+            from .rllib import load_policy
+
+            cfg, policy = load_policy(run_dir)
+            return cfg, lambda obs: policy(obs, deterministic=deterministic)
+    if not os.path.isfile(os.path.join(run_dir, "model.zip")):
+        raise ArgumentError(f"argument `run_dir`: {run_dir!r} holds no trained model (model.zip; an unfinished run has only checkpoint/)")
+    cfg, model, norm = load_run(run_dir)
+    return cfg, lambda obs: model.predict(norm.normalize_obs(obs), deterministic=deterministic)[0]
+
+
 def evaluate_run(run_dir: str, episodes: int = 100, seed: int = 1_000_000, deterministic: bool = True) -> dict:
     """Run a trained run's policy (its model, normalisation statistics and config) for
     `episodes` episodes seeded `seed`, `seed + 1`, ... (one episode per seed, in batches of
@@ -370,9 +389,7 @@ def evaluate_run(run_dir: str, episodes: int = 100, seed: int = 1_000_000, deter
 
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ArgumentError(f"argument `episodes`: expected an integer >= 1, got {episodes!r}")
-    if not os.path.isfile(os.path.join(run_dir, "model.zip")):
-        raise ArgumentError(f"argument `run_dir`: {run_dir!r} holds no trained model (model.zip; an unfinished run has only checkpoint/)")
-    cfg, model, norm = load_run(run_dir)
+    cfg, act = load_actor(run_dir, deterministic)
     entry = tasks.get(cfg["env_id"])
     n_max = int(cfg.get("num_envs", 64))
     finals, returns, ever = [], [], {}
@@ -385,8 +402,7 @@ def evaluate_run(run_dir: str, episodes: int = 100, seed: int = 1_000_000, deter
         flags = None
         alive = np.ones(n, bool)
         while alive.any():
-            act, _ = model.predict(norm.normalize_obs(obs), deterministic=deterministic)
-            obs, rew, dones, infos = venv.step(act)
+            obs, rew, dones, infos = venv.step(act(obs))
             ret += np.where(alive, rew, 0.0)
             for i in np.flatnonzero(alive):
                 info = infos[i]
