@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import csv
 import functools
-import json
 import math
 import os
 import time
@@ -379,8 +378,6 @@ def train(cfg: dict, run_dir: str, address: str | None = None, num_env_runners: 
     SB3's files ``progress.csv`` (one row per iteration), ``rllib.yaml`` (the PPOConfig
     arguments) and ``checkpoint/`` (``Algorithm.save_to_path``: `load_policy` reads it, and
     ``Algorithm.from_checkpoint`` resumes it). Returns the summary."""
-    from .train import _plot
-
     settings = rllib_settings(cfg, num_env_runners)
     config = ppo_config(cfg, num_env_runners)
     os.makedirs(run_dir, exist_ok=True)
@@ -395,7 +392,7 @@ def train(cfg: dict, run_dir: str, address: str | None = None, num_env_runners: 
     try:
         algo = config.build_algo()
         try:
-            return _train_loop(algo, cfg, settings, run_dir, progress_bar, _plot)
+            return _train_loop(algo, cfg, settings, run_dir, progress_bar)
         finally:
             algo.stop()
     finally:
@@ -403,7 +400,9 @@ def train(cfg: dict, run_dir: str, address: str | None = None, num_env_runners: 
             ray.shutdown()
 
 
-def _train_loop(algo, cfg, settings, run_dir, progress_bar, plot) -> dict:
+def _train_loop(algo, cfg, settings, run_dir, progress_bar) -> dict:
+    from .train import _plot, write_summary
+
     # The nodes the env runners run on (the driver's when it samples itself).
     runner_nodes = algo.env_runner_group.foreach_env_runner(lambda w: ray.get_runtime_context().get_node_id(), local_env_runner=algo.env_runner_group.num_remote_env_runners() == 0)
     ev = cfg["eval"]
@@ -450,27 +449,21 @@ def _train_loop(algo, cfg, settings, run_dir, progress_bar, plot) -> dict:
     _write_csv(os.path.join(run_dir, "eval.csv"), curve)
     _write_csv(os.path.join(run_dir, "progress.csv"), rows)
     env = cfg.get("env", {}) or {}
-    plot(curve, os.path.join(run_dir, "learning_curve.png"), f"{entry.env_name}, {env.get('hand')}, {env.get('control')}, RLlib", cfg["env_id"])
-    summary = {
-        "env_id": cfg["env_id"],
-        "hand": env.get("hand"),
-        "control": env.get("control"),
-        "success_rate": s,
-        **entry.summary(metrics),
-        "eval_episodes": ev["episodes_final"],
-        "timesteps": steps,
-        "wall_time_s": wall,
-        "env_steps_per_s": steps / wall,
-        "backend": "rllib",
-        "num_env_runners": settings["env_runners"]["num_env_runners"],
-        "num_envs_per_env_runner": settings["env_runners"]["num_envs_per_env_runner"],
-        "ray_nodes": len([n for n in ray.nodes() if n["Alive"]]),
-        "env_runner_nodes": len(set(runner_nodes)),
-        "checkpoint": "checkpoint",
-    }
-    with open(os.path.join(run_dir, "summary.json"), "w") as f:
-        json.dump(summary, f, indent=2)
-    return summary
+    _plot(curve, os.path.join(run_dir, "learning_curve.png"), f"{entry.env_name}, {env.get('hand')}, {env.get('control')}, RLlib", cfg["env_id"])
+    return write_summary(
+        run_dir,
+        cfg,
+        s,
+        metrics,
+        steps,
+        wall,
+        backend="rllib",
+        num_env_runners=settings["env_runners"]["num_env_runners"],
+        num_envs_per_env_runner=settings["env_runners"]["num_envs_per_env_runner"],
+        ray_nodes=len([n for n in ray.nodes() if n["Alive"]]),
+        env_runner_nodes=len(set(runner_nodes)),
+        checkpoint="checkpoint",
+    )
 
 
 def _write_csv(path, rows):

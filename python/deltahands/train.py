@@ -326,22 +326,31 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, 
         aid_report["curriculum"] = {"start_states": len(states), "episodes_started_from_demos": int(starts.started)}
     if demo is not None:
         aid_report["demos"] = {k: demo.summary[k] for k in ("episodes", "success_rate", "noise", "latent_fit_error_m") if k in demo.summary}
+    aids_on = {k: bool(a[k]["enabled"]) for k in ("bc", "bc_during", "curriculum")}
+    summary = write_summary(run_dir, cfg, s, metrics, int(model.num_timesteps), wall, aids=aids_on, aid_report=aid_report)
+    venv.close()
+    return summary
+
+
+def write_summary(run_dir: str, cfg: dict, success_rate: float, metrics: dict, timesteps: int, wall: float, **extra) -> dict:
+    """Write and return a run's ``summary.json`` (both backends): the env, the final
+    evaluation's success rate and the task's summary of its metrics, the env steps, wall time
+    and env steps/s, then the backend's own keys `extra`."""
+    env = cfg.get("env", {}) or {}
     summary = {
         "env_id": cfg["env_id"],
         "hand": env.get("hand"),
         "control": env.get("control"),
-        "success_rate": s,
+        "success_rate": success_rate,
         **tasks.get(cfg["env_id"]).summary(metrics),
-        "eval_episodes": ev["episodes_final"],
-        "timesteps": int(model.num_timesteps),
+        "eval_episodes": cfg["eval"]["episodes_final"],
+        "timesteps": timesteps,
         "wall_time_s": wall,
-        "env_steps_per_s": model.num_timesteps / wall,
-        "aids": {k: bool(a[k]["enabled"]) for k in ("bc", "bc_during", "curriculum")},
-        "aid_report": aid_report,
+        "env_steps_per_s": timesteps / wall,
+        **extra,
     }
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
-    venv.close()
     return summary
 
 
