@@ -119,12 +119,13 @@ def test_config_errors_name_the_key(overrides, match):
 def test_plain_id_on_remote_env_runners(cluster):
     """Failure 1: `config.environment("DeltaHands/CubeReposition-v0")` with remote env runners,
     which never import deltahands (`NamespaceNotFound` in each, `IndexError` in the driver):
-    RLlib's default single-env mode, one runner on each node, the cube for 3 iterations."""
+    RLlib's default single-env mode, one runner on each node, the cube for 3 iterations (of
+    64 steps per env: with 32-step episodes each iteration ends some, so reports a return)."""
     from ray.rllib.algorithms.ppo import PPOConfig
 
     config = (
         PPOConfig()
-        .environment("DeltaHands/CubeReposition-v0", env_config={"action_mode": "delta"})
+        .environment("DeltaHands/CubeReposition-v0", env_config={"action_mode": "delta", "max_episode_steps": 32})
         .env_runners(num_env_runners=2, num_envs_per_env_runner=2)
         .training(train_batch_size_per_learner=256, minibatch_size=128, num_epochs=2)
         .rl_module(model_config={"fcnet_hiddens": [64, 64]})
