@@ -118,7 +118,7 @@ def main(argv=None):
     print("| backend | env runners | nodes | rayon threads per sampler | training env steps/s | sampling env steps/s |")
     print("|---|---|---|---|---|---|")
     # The algorithms' 3 env runners live at once (idle but for their turns).
-    ray.init(num_cpus=max(3, cores), include_dashboard=False)
+    ray.init(address="local", num_cpus=max(3, cores), include_dashboard=False)
     try:
         threads = load_config(task=args.task, overrides={"env.num_threads": cores})
         rows = {"sb3": SB3(cfg), "0t": RLlib(threads, 0), **{k: RLlib(cfg, k) for k in (0, 1, 2)}}

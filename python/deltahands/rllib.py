@@ -346,7 +346,9 @@ def _connect(address: str | None, settings: dict) -> bool:
     started = not ray.is_initialized()
     if started:
         if address is None:
-            ray.init(num_cpus=max(math.ceil(need), os.cpu_count() or 1), include_dashboard=False)
+            # address="local": a new Ray of its own even when a cluster runs on this machine
+            # (without it, ray.init joins that one and refuses num_cpus).
+            ray.init(address="local", num_cpus=max(math.ceil(need), os.cpu_count() or 1), include_dashboard=False)
         else:
             ray.init(address=address)
     free = ray.available_resources().get("CPU", 0.0)
