@@ -50,6 +50,7 @@ nav:
   - Learning:
       - Training: training.md
       - Demonstration datasets: datasets.md
+      - Training on Ray RLlib: rllib.md
       - Benchmarking action spaces: benchmarking.md
       - Using other libraries: other-libraries.md
   - Grasp evaluation: grasp.md

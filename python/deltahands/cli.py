@@ -55,6 +55,10 @@ def _train(args) -> int:
     from . import tasks
     from .train import Interrupted, load_config, train
 
+    if args.backend != "rllib" and (args.address is not None or args.num_env_runners != 0):
+        raise SystemExit("deltahands train: --address and --num-env-runners need --backend rllib")
+    if args.resume and args.backend == "rllib":
+        raise SystemExit("deltahands train: --resume continues an SB3 run; an RLlib run's checkpoint/ is restored with Algorithm.from_checkpoint (docs/rllib.md)")
     if args.resume:
         import yaml
 
@@ -87,8 +91,14 @@ def _train(args) -> int:
         k, v = kv.split("=", 1)
         overrides[k] = yaml.safe_load(v)
     cfg = load_config(args.config, overrides, task=args.task)
-    run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}")
+    suffix = "-rllib" if args.backend == "rllib" else ""
+    run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}{suffix}")
     print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
+    if args.backend == "rllib":  # Ray RLlib (docs/rllib.md)
+        from . import rllib
+
+        s = rllib.train(cfg, run_dir, address=args.address, num_env_runners=args.num_env_runners, progress_bar=not args.no_progress)
+        return _report_training(cfg, run_dir, s)
     try:
         s = train(cfg, run_dir, progress_bar=not args.no_progress, log=print)
     except Interrupted as e:
@@ -223,7 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--plot-dir", help="save PNG figures here")
     c.add_argument("--grid", type=int, help="actuation grid points per axis (default 5, the paper's grid)")
     c.set_defaults(func=_characterize)
-    t = sub.add_parser("train", help="train PPO (stable-baselines3) on a DeltaHands env")
+    t = sub.add_parser("train", help="train PPO (stable-baselines3, or Ray RLlib with --backend rllib) on a DeltaHands env")
     t.add_argument("--task", default="cube", choices=task_names, help="the task whose shipped config to use (default cube); ignored with --config")
     t.add_argument("--config", help="YAML config (default: the shipped config of --task)")
     t.add_argument("--hand", help="override env.hand (preset or TOML path)")
@@ -234,6 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--run-dir", help="output directory (default runs/<task>-<hand>-<control>-s<seed>)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument("--resume", metavar="RUN_DIR", help="continue an interrupted run from its checkpoint (its own config; the other options are ignored)")
+    t.add_argument("--backend", default="sb3", choices=["sb3", "rllib"], help="stable-baselines3 on this machine (default) or Ray RLlib on a Ray cluster (the [rllib] extra; docs/rllib.md)")
+    t.add_argument("--address", help="rllib: the Ray cluster to use (auto, HOST:PORT or ray://HOST:10001; default: start a local one)")
+    t.add_argument("--num-env-runners", type=int, default=0, metavar="K", help="rllib: remote env runners, 1 CPU each, sharing the config's num_envs (default 0: the driver samples)")
     t.set_defaults(func=_train)
     v = sub.add_parser("evaluate", help="run a trained policy on seeded held-out episodes and print its success rate, return and metrics")
     v.add_argument("run_dir")
