@@ -125,7 +125,7 @@ pub type CapEnv = TaskEnv<CapTask>;
 
 /// Control steps the scripted gait needs per turn on the default cap, and for its first
 /// grasp: a fit to the slowest of 100 seeded episodes at 0.25, 0.5 and 1 turn (paper-9;
-/// 159, 298 and 550 steps; see the README).
+/// 159, 298 and 550 steps; see docs/cap.md).
 pub const SCRIPTED_STEPS_PER_TURN: f64 = 540.0;
 pub const SCRIPTED_STEPS_FIRST_GRASP: f64 = 30.0;
 

@@ -178,7 +178,7 @@ pub type ClothConfig = TaskConfig<ClothParams>;
 pub type ClothEnv = TaskEnv<ClothTask>;
 
 /// Control steps the scripted fold needs for one fold: the slowest of 100 seeded episodes
-/// (paper-9, seeds 1000 to 1099: 76 on average, 83 at most; see the README). The default
+/// (paper-9, seeds 1000 to 1099: 76 on average, 83 at most; see docs/cloth.md). The default
 /// time limit is 1.5 times it per fold (two folds: extrapolated, no scripted second fold).
 pub const SCRIPTED_STEPS_PER_FOLD: f64 = 83.0;
 
