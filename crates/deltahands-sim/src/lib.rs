@@ -3,6 +3,7 @@
 
 pub mod actuator;
 pub mod batch;
+
 pub mod cloth;
 pub mod compliance;
 pub mod control;
@@ -16,6 +17,7 @@ pub mod schedule;
 pub mod tasks;
 pub mod thread;
 pub mod world;
+pub mod xpbd;
 
 pub use actuator::{Actuator, ActuatorParams};
 pub use compliance::{ComplianceParams, FingerCompliance};

@@ -1,0 +1,480 @@
+//! The XPBD machinery the deformable bodies share ([`crate::cloth`], [`crate::cable`]):
+//! particles joined by distance links, stepped in small substeps, colliding with the table
+//! and with the fingertips (spheres sweeping linearly over a physics step) with static and
+//! kinetic friction, and held by the fingertips through the pinch model.
+//!
+//! A body brings its particles, its links and a [`Material`]: the rest distance of the
+//! material between two particles (across the cloth's grid, along the cable) that the
+//! taut-pinch rule and the tethers need, and its contacts with itself (the cable's).
+//!
+//! - **Substeps.** One physics step is split into substeps of about `substep` s. Each
+//!   predicts the particles under gravity and damping, solves the links (XPBD compliance
+//!   in m/N, one Gauss-Seidel sweep per pass, passes alternating direction; the "small
+//!   steps" form of XPBD, whose multipliers start at zero every substep), the
+//!   attachments, the tethers, the body's own contacts, then the contacts with the tips
+//!   and the table, and derives the velocities from the positions.
+//! - **Contacts.** Particles are spheres of `radius`. The table is the plane z = 0 and a
+//!   fingertip a sphere moving linearly over the step; a contact is projected out and
+//!   gets position-based Coulomb friction relative to the surface's own motion: the
+//!   tangential motion is undone while it is within `mu_s` times the normal correction,
+//!   and reduced by `mu_k` times it beyond.
+//! - **One-way coupling.** The body (grams) does not push on the fingertips or the table;
+//!   the fingertips' own contacts are rapier's.
+//! - **Pinch.** When a fingertip starts pressing on the table with a normal force above
+//!   `pinch_force`, the particles under it (within `pinch_reach` of its surface and of
+//!   the table) are attached to it: anchors fixed relative to the tip, stiff XPBD
+//!   constraints. While two tips squeeze each other above `pinch_force`, the particles
+//!   within reach of both surfaces are attached too. A tip's attachments share a friction
+//!   limit `mu_s N`; beyond it they slip (the anchors move with the particles until the
+//!   force is back at `mu_k N`). When the squeeze ends the tip lets go of everything.
+//!   Two anchors of different tips farther apart than the material between them allows
+//!   (plus 2%) are taut: the pinch with the smaller friction limit slips until it is just
+//!   taut. Tethers (Kim et al. 2012): no particle may be farther from a tip's first held
+//!   particle than the material between them allows (plus 1%), a unilateral constraint
+//!   that keeps a dragged or hanging body from stretching with few constraint passes.
+//!   Nothing is caught from a distance: only particles within `pinch_reach` of a tip's
+//!   surface can attach.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// A particle position or velocity (m, m/s; f32: the solver's precision).
+pub type V = Vector3<f32>;
+
+/// A fingertip sphere over one physics step: centre at the start and the end (m, world),
+/// radius (m), and the normal force squeezing it against the table or another tip (N).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TipMotion {
+    pub start: Vector3<f64>,
+    pub end: Vector3<f64>,
+    pub radius: f64,
+    /// Squeeze against the table, N (0 when not pressing).
+    pub table_force: f64,
+    /// Squeeze against another tip: (its index, N).
+    pub tip_force: Option<(usize, f64)>,
+}
+
+/// The contact and pinch parameters of a body, from its spec.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Surface {
+    /// Collision radius of a particle, m.
+    pub radius: f32,
+    /// Friction with the table and with the fingertips: static and kinetic.
+    pub table_friction: [f64; 2],
+    pub tip_friction: [f64; 2],
+    /// Velocity damping, 1/s.
+    pub damping: f64,
+    /// Substep, s.
+    pub substep: f64,
+    /// Constraint passes per substep (forward and backward alternately).
+    pub iterations: usize,
+    /// Least squeeze force for a pinch, N.
+    pub pinch_force: f64,
+    /// A particle attaches only within this gap of the tip's surface, m.
+    pub pinch_reach: f64,
+}
+
+/// A distance link between two particles: rest length (m) and XPBD compliance (m/N).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Link {
+    pub a: u32,
+    pub b: u32,
+    pub rest: f32,
+    pub compliance: f32,
+}
+
+/// A particle held by a fingertip: its anchor in the tip's frame (an offset from the tip
+/// centre; tips are spheres, so their rotation is not needed).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Attachment {
+    pub particle: u32,
+    pub tip: usize,
+    pub offset: V,
+}
+
+/// What a body's shape adds to the shared solver.
+pub(crate) trait Material {
+    /// How far apart particles `a` and `b` may be before the body between them is taut
+    /// (the material's rest distance between them plus [`TAUT`]), m.
+    fn taut_distance(&self, a: usize, b: usize) -> f32;
+    /// How far particle `i` may be from a held particle `root` (the rest distance plus
+    /// [`TETHER_SLACK`]), m.
+    fn tether_distance(&self, i: usize, root: usize) -> f32;
+    /// The body's contacts with itself, solved after the tethers and before the contacts
+    /// with the tips and the table: `p` the predicted positions, `x` those at the start
+    /// of the substep, `held` the particles the tips hold.
+    fn self_contacts(&mut self, _p: &mut [V], _x: &[V], _held: &[bool]) {}
+}
+
+/// Compliance of an attachment, m/N: stiff, so a pinched particle follows its tip.
+const ATTACH_COMPLIANCE: f32 = 1e-6;
+/// Stretch at which the body between two pinches counts as taut.
+pub(crate) const TAUT: f32 = 0.02;
+/// Slack of the tethers from held particles, as a fraction of the rest distance.
+pub(crate) const TETHER_SLACK: f32 = 0.01;
+
+/// The particles of a body and the state of its pinches (cloneable and serialisable: part
+/// of a world's snapshot).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Particles {
+    pub(crate) x: Vec<V>,
+    v: Vec<V>,
+    p: Vec<V>,
+    inv_mass: f32,
+    pub(crate) links: Vec<Link>,
+    attachments: Vec<Attachment>,
+    /// Force the attachments of each tip carried in the last substep, N.
+    held_force: Vec<f64>,
+    was_squeezed: Vec<bool>,
+    /// Tips squeezing another tip at the last pinch update.
+    pair_squeezed: Vec<bool>,
+    /// Scratch of a substep: per link the correction gain, per particle whether it is held.
+    gain: Vec<f32>,
+    held_mask: Vec<bool>,
+}
+
+impl Particles {
+    /// Particles at `x` (m, world) at rest, each of mass `mass` (kg), joined by `links`.
+    pub(crate) fn new(x: Vec<V>, mass: f64, links: Vec<Link>) -> Particles {
+        Particles {
+            v: vec![V::zeros(); x.len()],
+            p: x.clone(),
+            x,
+            inv_mass: (1.0 / mass) as f32,
+            links,
+            attachments: Vec::new(),
+            held_force: Vec::new(),
+            was_squeezed: Vec::new(),
+            pair_squeezed: Vec::new(),
+            gain: Vec::new(),
+            held_mask: Vec::new(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+    /// Particle positions, m (world).
+    pub fn positions(&self) -> &[V] {
+        &self.x
+    }
+    pub fn velocities(&self) -> &[V] {
+        &self.v
+    }
+    pub fn attachments(&self) -> &[Attachment] {
+        &self.attachments
+    }
+
+    /// Whether some particle is held between two fingertips squeezing each other (a pinch
+    /// that can lift, unlike a tip pressing on the table).
+    pub fn pinched_by_pair(&self) -> bool {
+        self.attachments
+            .iter()
+            .any(|a| self.pair_squeezed.get(a.tip).copied().unwrap_or(false))
+    }
+
+    /// Force carried by tip k's attachments in the last substep, N.
+    pub fn held_force(&self, k: usize) -> f64 {
+        self.held_force.get(k).copied().unwrap_or(0.0)
+    }
+
+    /// Particles held by each of `tips` fingertips.
+    pub fn held_per_tip(&self, tips: usize) -> Vec<usize> {
+        let mut held = vec![0usize; tips];
+        for a in &self.attachments {
+            if a.tip < tips {
+                held[a.tip] += 1;
+            }
+        }
+        held
+    }
+
+    /// Whether every position and velocity is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x
+            .iter()
+            .chain(&self.v)
+            .all(|p| p.iter().all(|c| c.is_finite()))
+    }
+
+    /// Advance by `dt` s (a physics step) in substeps, the tips moving linearly from
+    /// their start to their end, under gravity `g` (m/s^2, along -z). Returns the
+    /// substeps taken.
+    pub(crate) fn step<M: Material>(
+        &mut self,
+        s: &Surface,
+        m: &mut M,
+        dt: f64,
+        g: f64,
+        tips: &[TipMotion],
+    ) -> u64 {
+        if self.held_force.len() != tips.len() {
+            self.held_force = vec![0.0; tips.len()];
+        }
+        self.update_pinches(s, tips);
+        let k = (dt / s.substep).round().max(1.0) as usize;
+        let h = (dt / k as f64) as f32;
+        for i in 0..k {
+            let t0 = i as f64 / k as f64;
+            let t1 = (i + 1) as f64 / k as f64;
+            self.substep(s, m, h, g as f32, tips, t0, t1);
+        }
+        k as u64
+    }
+
+    /// Attach the particles a squeeze catches; release them when it ends.
+    fn update_pinches(&mut self, s: &Surface, tips: &[TipMotion]) {
+        let r = s.radius;
+        let reach = s.pinch_reach as f32;
+        let min = s.pinch_force;
+        let squeezed =
+            |t: &TipMotion| t.table_force > min || t.tip_force.is_some_and(|(_, f)| f > min);
+        let near = |k: usize, xi: &V| {
+            let t = &tips[k];
+            (xi - t.start.cast::<f32>()).norm() < t.radius as f32 + r + reach
+        };
+        // Under a tip pressing on the table, or between two tips squeezing each other.
+        let on_table =
+            |k: usize, xi: &V| tips[k].table_force > min && xi.z < 2.0 * r + reach && near(k, xi);
+        let between = |k: usize, xi: &V| {
+            near(k, xi)
+                && tips[k]
+                    .tip_force
+                    .is_some_and(|(j, f)| f > min && j < tips.len() && near(j, xi))
+        };
+        // Release when the squeeze ends: the held patch and fold go with it.
+        self.attachments.retain(|a| squeezed(&tips[a.tip]));
+        if self.was_squeezed.len() != tips.len() {
+            self.was_squeezed = vec![false; tips.len()];
+        }
+        self.pair_squeezed = tips
+            .iter()
+            .map(|t| t.tip_force.is_some_and(|(_, f)| f > min))
+            .collect();
+        for (k, tip) in tips.iter().enumerate() {
+            let now = squeezed(tip);
+            let started = now && !self.was_squeezed[k];
+            self.was_squeezed[k] = now;
+            if !now {
+                continue;
+            }
+            let c = tip.start.cast::<f32>();
+            for i in 0..self.x.len() {
+                let xi = self.x[i];
+                // A new squeeze catches the patch under the tip; a squeeze between tips
+                // keeps catching what is pushed into the gap (the fold), not what slides
+                // under a tip already pressing (its patch sticks).
+                let caught = (started && on_table(k, &xi)) || between(k, &xi);
+                if !caught || self.attachments.iter().any(|a| a.particle == i as u32) {
+                    continue;
+                }
+                self.attachments.push(Attachment {
+                    particle: i as u32,
+                    tip: k,
+                    offset: xi - c,
+                });
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn substep<M: Material>(
+        &mut self,
+        s: &Surface,
+        m: &mut M,
+        h: f32,
+        g: f32,
+        tips: &[TipMotion],
+        t0: f64,
+        t1: f64,
+    ) {
+        let damp = (1.0 - s.damping as f32 * h).max(0.0);
+        for ((x, v), p) in self.x.iter().zip(self.v.iter_mut()).zip(self.p.iter_mut()) {
+            v.z -= g * h;
+            *v *= damp;
+            *p = x + *v * h;
+        }
+        let w = self.inv_mass;
+        let h2 = h * h;
+        // Per link, the XPBD correction of each end is `gain * (rest / len - 1) * d`, with
+        // `gain = w / (2 w + compliance / h^2)` (computed once per substep).
+        self.gain.clear();
+        self.gain
+            .extend(self.links.iter().map(|l| w / (2.0 * w + l.compliance / h2)));
+        for it in 0..s.iterations.max(1) {
+            // Alternate the sweep direction so corrections travel both ways.
+            let p = &mut self.p;
+            let mut solve = |(l, g): (&Link, &f32)| {
+                let (a, b) = (l.a as usize, l.b as usize);
+                let d = p[a] - p[b];
+                let len2 = d.norm_squared();
+                if len2 < 1e-18 {
+                    return;
+                }
+                let corr = d * (g * (l.rest / len2.sqrt() - 1.0));
+                p[a] += corr;
+                p[b] -= corr;
+            };
+            if it % 2 == 0 {
+                self.links.iter().zip(&self.gain).for_each(&mut solve);
+            } else {
+                self.links.iter().zip(&self.gain).rev().for_each(&mut solve);
+            }
+        }
+        // Attachments: stiff constraints to anchors on the moving tips, sharing each
+        // tip's friction limit.
+        let centre = |t: &TipMotion, s: f64| (t.start + (t.end - t.start) * s).cast::<f32>();
+        for f in &mut self.held_force {
+            *f = 0.0;
+        }
+        let mut count = vec![0usize; tips.len()];
+        for a in &self.attachments {
+            count[a.tip] += 1;
+        }
+        // A taut body between two tips: it is nearly inextensible, so two anchors farther
+        // apart than the material between them allows need more force than any pinch
+        // holds; the pinch with the smaller friction limit slips until it is just taut.
+        let limit = |t: &TipMotion| {
+            s.tip_friction[0] * t.table_force.max(t.tip_force.map_or(0.0, |(_, f)| f))
+        };
+        let mut slipped = vec![false; tips.len()];
+        for ia in 0..self.attachments.len() {
+            for ib in 0..self.attachments.len() {
+                let (a, b) = (self.attachments[ia], self.attachments[ib]);
+                // Tips squeezing each other hold the same fold.
+                let partners = tips[a.tip].tip_force.is_some_and(|(j, _)| j == b.tip)
+                    || tips[b.tip].tip_force.is_some_and(|(j, _)| j == a.tip);
+                if a.tip == b.tip
+                    || partners
+                    || limit(&tips[a.tip]) > limit(&tips[b.tip])
+                    || (limit(&tips[a.tip]) == limit(&tips[b.tip]) && a.tip > b.tip)
+                {
+                    continue;
+                }
+                // a is on the weaker (or equal, lower-index) tip.
+                let rest = m.taut_distance(a.particle as usize, b.particle as usize);
+                let ta = centre(&tips[a.tip], t1) + a.offset;
+                let tb = centre(&tips[b.tip], t1) + b.offset;
+                let gap = ta - tb;
+                if gap.norm() > rest && gap.norm() > 1e-9 {
+                    let moved = tb + gap * (rest / gap.norm());
+                    self.attachments[ia].offset = moved - centre(&tips[a.tip], t1);
+                    slipped[a.tip] = true;
+                }
+            }
+        }
+        for (k, sl) in slipped.iter().enumerate() {
+            if *sl {
+                self.held_force[k] = s.tip_friction[1]
+                    * tips[k]
+                        .table_force
+                        .max(tips[k].tip_force.map_or(0.0, |(_, f)| f));
+            }
+        }
+        for a in &mut self.attachments {
+            let t = &tips[a.tip];
+            let n = t.table_force.max(t.tip_force.map_or(0.0, |(_, f)| f));
+            let limit_s = (s.tip_friction[0] * n / count[a.tip] as f64) as f32;
+            let limit_k = (s.tip_friction[1] * n / count[a.tip] as f64) as f32;
+            let i = a.particle as usize;
+            let target = centre(t, t1) + a.offset;
+            let d = self.p[i] - target;
+            let dl = 1.0 / (w + ATTACH_COMPLIANCE / h2);
+            // The force the full correction needs (lambda / h^2).
+            let force = d.norm() * dl / h2;
+            if force > limit_s {
+                // Slip: correct only as far as the kinetic limit, and move the anchor
+                // with the particle.
+                let frac = limit_k / force;
+                self.p[i] -= d * frac;
+                a.offset = self.p[i] - centre(t, t1);
+                self.held_force[a.tip] += limit_k as f64;
+            } else {
+                self.p[i] = target;
+                self.held_force[a.tip] += force as f64;
+            }
+        }
+        // Tethers: one root per tip, its first held particle.
+        let mut roots: Vec<(usize, usize)> = Vec::new();
+        for a in &self.attachments {
+            if !roots.iter().any(|&(tip, _)| tip == a.tip) {
+                roots.push((a.tip, a.particle as usize));
+            }
+        }
+        for &(_, root) in &roots {
+            let pr = self.p[root];
+            for (i, pi) in self.p.iter_mut().enumerate() {
+                let rest = m.tether_distance(i, root);
+                let g = *pi - pr;
+                let len2 = g.norm_squared();
+                if len2 > rest * rest && len2 > 1e-18 {
+                    *pi = pr + g * (rest / len2.sqrt());
+                }
+            }
+        }
+        let r = s.radius;
+        self.held_mask.clear();
+        self.held_mask.resize(self.p.len(), false);
+        for a in &self.attachments {
+            self.held_mask[a.particle as usize] = true;
+        }
+        m.self_contacts(&mut self.p, &self.x, &self.held_mask);
+        let spheres: Vec<(V, V, f32)> = tips
+            .iter()
+            .map(|t| (centre(t, t0), centre(t, t1), t.radius as f32 + r))
+            .collect();
+        for i in 0..self.p.len() {
+            if self.held_mask[i] {
+                continue;
+            }
+            // Fingertips: push out of the sphere, friction relative to its motion.
+            for &(c0, c1, rad) in &spheres {
+                let d = self.p[i] - c1;
+                let dist2 = d.norm_squared();
+                if dist2 < rad * rad && dist2 > 1e-18 {
+                    let dist = dist2.sqrt();
+                    let nrm = d / dist;
+                    let pen = rad - dist;
+                    self.p[i] += nrm * pen;
+                    let surf = c1 - c0;
+                    let rel = (self.p[i] - self.x[i]) - surf;
+                    let tan = rel - nrm * rel.dot(&nrm);
+                    friction(&mut self.p[i], tan, pen, s.tip_friction);
+                }
+            }
+            // Table.
+            if self.p[i].z < r {
+                let pen = r - self.p[i].z;
+                self.p[i].z = r;
+                let rel = self.p[i] - self.x[i];
+                let tan = V::new(rel.x, rel.y, 0.0);
+                friction(&mut self.p[i], tan, pen, s.table_friction);
+            }
+        }
+        let inv_h = 1.0 / h;
+        for ((x, v), p) in self.x.iter_mut().zip(self.v.iter_mut()).zip(&self.p) {
+            *v = (p - *x) * inv_h;
+            *x = *p;
+        }
+    }
+}
+
+/// The part of a tangential motion `tan` that position-based Coulomb friction undoes: all
+/// of it if it is within `mu_s` times the normal correction `pen`, else `mu_k` times that.
+pub(crate) fn friction_correction(tan: V, pen: f32, mu: [f64; 2]) -> V {
+    let t = tan.norm();
+    if t < 1e-12 {
+        V::zeros()
+    } else if t <= mu[0] as f32 * pen {
+        tan
+    } else {
+        tan * ((mu[1] as f32 * pen) / t).min(1.0)
+    }
+}
+
+fn friction(p: &mut V, tan: V, pen: f32, mu: [f64; 2]) {
+    *p -= friction_correction(tan, pen, mu);
+}
