@@ -108,6 +108,7 @@ impl ClothSpec {
             iterations: self.iterations,
             pinch_force: self.pinch_force,
             pinch_reach: self.pinch_reach,
+            pin_held: false,
         }
     }
 }
@@ -121,15 +122,36 @@ struct Grid<'a> {
 }
 
 impl Material for Grid<'_> {
-    fn taut_distance(&self, pa: usize, pb: usize) -> f32 {
+    /// Slip until the anchors are the rest distance across the grid apart (plus TAUT).
+    fn taut_slip(&self, pa: usize, pb: usize, ta: &V, tb: &V, _p: &[V]) -> Option<V> {
         let n = self.n;
         let di = (pa % n) as f32 - (pb % n) as f32;
         let dj = (pa / n) as f32 - (pb / n) as f32;
-        self.d * (di * di + dj * dj).sqrt() * (1.0 + TAUT)
+        let rest = self.d * (di * di + dj * dj).sqrt() * (1.0 + TAUT);
+        let gap = ta - tb;
+        if gap.norm() > rest && gap.norm() > 1e-9 {
+            Some(tb + gap * (rest / gap.norm()))
+        } else {
+            None
+        }
     }
-    fn tether_distance(&self, i: usize, root: usize) -> f32 {
+    /// No particle farther from a held particle than their rest distance across the
+    /// cloth: a unilateral constraint that keeps a hanging cloth from stretching with few
+    /// constraint passes (Kim et al. 2012).
+    fn tethers(&self, p: &mut [V], roots: &[usize], _held: &[bool]) {
         let n = self.n;
-        self.dist[(i % n).abs_diff(root % n) * n + (i / n).abs_diff(root / n)]
+        for &root in roots {
+            let pr = p[root];
+            let (ri, rj) = (root % n, root / n);
+            for (i, pi) in p.iter_mut().enumerate() {
+                let rest = self.dist[(i % n).abs_diff(ri) * n + (i / n).abs_diff(rj)];
+                let g = *pi - pr;
+                let len2 = g.norm_squared();
+                if len2 > rest * rest && len2 > 1e-18 {
+                    *pi = pr + g * (rest / len2.sqrt());
+                }
+            }
+        }
     }
 }
 

@@ -4,6 +4,7 @@
 pub mod actuator;
 pub mod batch;
 
+pub mod cable;
 pub mod cloth;
 pub mod compliance;
 pub mod control;

@@ -3,9 +3,9 @@
 //! and with the fingertips (spheres sweeping linearly over a physics step) with static and
 //! kinetic friction, and held by the fingertips through the pinch model.
 //!
-//! A body brings its particles, its links and a [`Material`]: the rest distance of the
-//! material between two particles (across the cloth's grid, along the cable) that the
-//! taut-pinch rule and the tethers need, and its contacts with itself (the cable's).
+//! A body brings its particles, its links and a [`Material`]: when the material between
+//! two pinches is taut (across the cloth's grid, along the cable), its long-range
+//! constraints, and its contacts with itself (the cable's).
 //!
 //! - **Substeps.** One physics step is split into substeps of about `substep` s. Each
 //!   predicts the particles under gravity and damping, solves the links (XPBD compliance
@@ -28,10 +28,14 @@
 //!   limit `mu_s N`; beyond it they slip (the anchors move with the particles until the
 //!   force is back at `mu_k N`). When the squeeze ends the tip lets go of everything.
 //!   Two anchors of different tips farther apart than the material between them allows
-//!   (plus 2%) are taut: the pinch with the smaller friction limit slips until it is just
-//!   taut. Tethers (Kim et al. 2012): no particle may be farther from a tip's first held
-//!   particle than the material between them allows (plus 1%), a unilateral constraint
-//!   that keeps a dragged or hanging body from stretching with few constraint passes.
+//!   (plus 2%) are taut: the pinch with the smaller friction limit slips until the body
+//!   is just taut (the material says when: the cloth by the straight distance across its
+//!   grid, the cable by its length between the two, which a loop jammed between the
+//!   pinches shortens). The material's long-range constraints keep a dragged or hanging
+//!   body from stretching with few constraint passes: the cloth's tethers (Kim et al.
+//!   2012: no particle farther from a tip's first held particle than the rest distance
+//!   between them, plus 1%), the cable's follow-the-leader pass from the held particles
+//!   out to its free ends.
 //!   Nothing is caught from a distance: only particles within `pinch_reach` of a tip's
 //!   surface can attach.
 
@@ -72,6 +76,10 @@ pub struct Surface {
     pub pinch_force: f64,
     /// A particle attaches only within this gap of the tip's surface, m.
     pub pinch_reach: f64,
+    /// Held particles do not move in the link solve (their links correct the free end
+    /// only), so tension reaches a pinch within the substep; the cloth keeps the form its
+    /// scripted fold was tuned on, where both ends of every link move.
+    pub pin_held: bool,
 }
 
 /// A distance link between two particles: rest length (m) and XPBD compliance (m/N).
@@ -94,12 +102,18 @@ pub struct Attachment {
 
 /// What a body's shape adds to the shared solver.
 pub(crate) trait Material {
-    /// How far apart particles `a` and `b` may be before the body between them is taut
-    /// (the material's rest distance between them plus [`TAUT`]), m.
-    fn taut_distance(&self, a: usize, b: usize) -> f32;
-    /// How far particle `i` may be from a held particle `root` (the rest distance plus
-    /// [`TETHER_SLACK`]), m.
-    fn tether_distance(&self, i: usize, root: usize) -> f32;
+    /// Called once per substep before [`Material::taut_gap`] when some tips hold
+    /// particles, with the predicted positions `p`.
+    fn prepare_taut(&mut self, _p: &[V]) {}
+    /// Where the anchor `ta` (m, world) of particle `a`, held by the weaker of two tips,
+    /// slips to for the body between it and particle `b` (anchor `tb`) to be no more than
+    /// taut (stretched by [`TAUT`]), or `None` if it is not taut; `p` the predicted
+    /// positions.
+    fn taut_slip(&self, a: usize, b: usize, ta: &V, tb: &V, p: &[V]) -> Option<V>;
+    /// Keep the particles `p` from stretching away from the held ones (`held`; `roots`
+    /// holds each holding tip's first held particle): the body's long-range constraints,
+    /// which few constraint passes need.
+    fn tethers(&self, p: &mut [V], roots: &[usize], held: &[bool]);
     /// The body's contacts with itself, solved after the tethers and before the contacts
     /// with the tips and the table: `p` the predicted positions, `x` those at the start
     /// of the substep, `held` the particles the tips hold.
@@ -131,6 +145,9 @@ pub struct Particles {
     /// Scratch of a substep: per link the correction gain, per particle whether it is held.
     gain: Vec<f32>,
     held_mask: Vec<bool>,
+    /// Scratch of a substep with `pin_held`: per link the gains of its two ends.
+    #[serde(skip)]
+    pinned_gain: Vec<[f32; 2]>,
 }
 
 impl Particles {
@@ -148,6 +165,7 @@ impl Particles {
             pair_squeezed: Vec::new(),
             gain: Vec::new(),
             held_mask: Vec::new(),
+            pinned_gain: Vec::new(),
         }
     }
 
@@ -304,24 +322,57 @@ impl Particles {
         self.gain.clear();
         self.gain
             .extend(self.links.iter().map(|l| w / (2.0 * w + l.compliance / h2)));
+        // With `pin_held`, a held particle has no inverse mass in the link solve.
+        let pinned = s.pin_held && !self.attachments.is_empty();
+        if pinned {
+            self.held_mask.clear();
+            self.held_mask.resize(self.p.len(), false);
+            for a in &self.attachments {
+                self.held_mask[a.particle as usize] = true;
+            }
+            let held = &self.held_mask;
+            self.pinned_gain.clear();
+            self.pinned_gain.extend(self.links.iter().map(|l| {
+                let wa = if held[l.a as usize] { 0.0 } else { w };
+                let wb = if held[l.b as usize] { 0.0 } else { w };
+                let den = wa + wb + l.compliance / h2;
+                [wa / den, wb / den]
+            }));
+        }
         for it in 0..s.iterations.max(1) {
             // Alternate the sweep direction so corrections travel both ways.
             let p = &mut self.p;
-            let mut solve = |(l, g): (&Link, &f32)| {
+            let pg = &self.pinned_gain;
+            let mut solve = |(k, (l, g)): (usize, (&Link, &f32))| {
                 let (a, b) = (l.a as usize, l.b as usize);
                 let d = p[a] - p[b];
                 let len2 = d.norm_squared();
                 if len2 < 1e-18 {
                     return;
                 }
-                let corr = d * (g * (l.rest / len2.sqrt() - 1.0));
-                p[a] += corr;
-                p[b] -= corr;
+                let e = l.rest / len2.sqrt() - 1.0;
+                if pinned {
+                    p[a] += d * (pg[k][0] * e);
+                    p[b] -= d * (pg[k][1] * e);
+                } else {
+                    let corr = d * (g * e);
+                    p[a] += corr;
+                    p[b] -= corr;
+                }
             };
             if it % 2 == 0 {
-                self.links.iter().zip(&self.gain).for_each(&mut solve);
+                self.links
+                    .iter()
+                    .zip(&self.gain)
+                    .enumerate()
+                    .for_each(&mut solve);
             } else {
-                self.links.iter().zip(&self.gain).rev().for_each(&mut solve);
+                self.links
+                    .iter()
+                    .zip(&self.gain)
+                    .enumerate()
+                    .rev()
+                    .for_each(&mut solve);
             }
         }
         // Attachments: stiff constraints to anchors on the moving tips, sharing each
@@ -341,6 +392,9 @@ impl Particles {
             s.tip_friction[0] * t.table_force.max(t.tip_force.map_or(0.0, |(_, f)| f))
         };
         let mut slipped = vec![false; tips.len()];
+        if self.attachments.len() > 1 {
+            m.prepare_taut(&self.p);
+        }
         for ia in 0..self.attachments.len() {
             for ib in 0..self.attachments.len() {
                 let (a, b) = (self.attachments[ia], self.attachments[ib]);
@@ -355,12 +409,10 @@ impl Particles {
                     continue;
                 }
                 // a is on the weaker (or equal, lower-index) tip.
-                let rest = m.taut_distance(a.particle as usize, b.particle as usize);
                 let ta = centre(&tips[a.tip], t1) + a.offset;
                 let tb = centre(&tips[b.tip], t1) + b.offset;
-                let gap = ta - tb;
-                if gap.norm() > rest && gap.norm() > 1e-9 {
-                    let moved = tb + gap * (rest / gap.norm());
+                let (pa, pb) = (a.particle as usize, b.particle as usize);
+                if let Some(moved) = m.taut_slip(pa, pb, &ta, &tb, &self.p) {
                     self.attachments[ia].offset = moved - centre(&tips[a.tip], t1);
                     slipped[a.tip] = true;
                 }
@@ -404,23 +456,16 @@ impl Particles {
                 roots.push((a.tip, a.particle as usize));
             }
         }
-        for &(_, root) in &roots {
-            let pr = self.p[root];
-            for (i, pi) in self.p.iter_mut().enumerate() {
-                let rest = m.tether_distance(i, root);
-                let g = *pi - pr;
-                let len2 = g.norm_squared();
-                if len2 > rest * rest && len2 > 1e-18 {
-                    *pi = pr + g * (rest / len2.sqrt());
-                }
-            }
-        }
-        let r = s.radius;
         self.held_mask.clear();
         self.held_mask.resize(self.p.len(), false);
         for a in &self.attachments {
             self.held_mask[a.particle as usize] = true;
         }
+        if !roots.is_empty() {
+            let roots: Vec<usize> = roots.iter().map(|&(_, r)| r).collect();
+            m.tethers(&mut self.p, &roots, &self.held_mask);
+        }
+        let r = s.radius;
         m.self_contacts(&mut self.p, &self.x, &self.held_mask);
         let spheres: Vec<(V, V, f32)> = tips
             .iter()

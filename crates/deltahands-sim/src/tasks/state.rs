@@ -1,5 +1,5 @@
 //! An env's saved state: everything of one env that changes as it steps (the world's
-//! rapier sets, actuators, thread and cloth, the driver's targets and wrist, the task's
+//! rapier sets, actuators, thread, cloth and cable, the driver's targets and wrist, the task's
 //! goals and counters, the random generator and the steps taken in the episode), as
 //! versioned bytes (postcard). Restoring it into an env of the same task, hand and config
 //! continues bit for bit as the original would; restoring into another raises an error
@@ -15,7 +15,7 @@ use super::{Task, TaskConfig};
 use crate::world::Snapshot;
 
 /// The format of the bytes; bumped whenever what they hold changes.
-pub const STATE_VERSION: u32 = 1;
+pub const STATE_VERSION: u32 = 2;
 const MAGIC: [u8; 4] = *b"DHST";
 
 /// What a state was taken from, checked before the rest is read.

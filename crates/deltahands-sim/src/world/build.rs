@@ -256,6 +256,7 @@ impl World {
                 error: None,
                 thread: thread_state,
                 cloth: None,
+                cable: None,
             },
             h: Handles {
                 palm,

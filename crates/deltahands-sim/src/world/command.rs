@@ -6,6 +6,7 @@ use rapier3d::prelude::*;
 
 use super::World;
 use crate::actuator::Actuator;
+use crate::cable::Cable;
 use crate::cloth::Cloth;
 use crate::convert;
 
@@ -132,6 +133,11 @@ impl World {
     /// Lay a cloth on the table (replacing any); it is part of the snapshot from now on.
     pub fn set_cloth(&mut self, cloth: Option<Cloth>) {
         self.s.cloth = cloth;
+    }
+
+    /// Lay a cable on the table (replacing any); it is part of the snapshot from now on.
+    pub fn set_cable(&mut self, cable: Option<Cable>) {
+        self.s.cable = cable;
     }
 
     /// Corrupt the state on purpose (tests of error handling).

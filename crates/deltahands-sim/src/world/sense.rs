@@ -5,9 +5,11 @@ use nalgebra::{Isometry3, Vector3};
 use rapier3d::prelude::*;
 
 use super::World;
-use crate::cloth::{Cloth, TipMotion};
+use crate::cable::Cable;
+use crate::cloth::Cloth;
 use crate::compliance::FingerCompliance;
 use crate::convert;
+use crate::xpbd::TipMotion;
 
 /// Total impulse of one contact point on collider 1 over the step: the normal impulse
 /// and the friction impulse of every solver pass (position-correcting passes included:
@@ -77,6 +79,22 @@ impl World {
 
     pub fn cloth(&self) -> Option<&Cloth> {
         self.s.cloth.as_ref()
+    }
+
+    pub fn cable(&self) -> Option<&Cable> {
+        self.s.cable.as_ref()
+    }
+
+    /// Whether the world holds a deformable body (a cloth or a cable), stepped after rapier
+    /// with the fingertips' motions.
+    pub fn has_deformable(&self) -> bool {
+        self.s.cloth.is_some() || self.s.cable.is_some()
+    }
+
+    /// Substeps the deformable bodies have taken (the cloth's and the cable's).
+    pub fn deformable_substeps(&self) -> u64 {
+        self.s.cloth.as_ref().map_or(0, |c| c.substeps)
+            + self.s.cable.as_ref().map_or(0, |c| c.substeps)
     }
 
     /// Why the world stopped, if it did: the episode must end.
@@ -171,7 +189,7 @@ impl World {
     }
 
     /// Add this step's contact force on each fingertip (N, world) to the running sum; with
-    /// `motions` (a cloth), also give each tip its squeeze: the normal force against the
+    /// `motions` (a deformable body), also give each tip its squeeze: the normal force against the
     /// table, and the largest against another tip.
     pub(super) fn read_tip_contacts(&mut self, dt: f64, motions: &mut [TipMotion]) {
         for (k, &c) in self.h.tip_colliders.iter().enumerate() {

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::World;
 use crate::actuator::Actuator;
+use crate::cable::Cable;
 use crate::cloth::Cloth;
 use crate::thread::ThreadState;
 
@@ -31,6 +32,8 @@ pub struct Snapshot {
     pub(super) thread: Option<ThreadState>,
     /// A cloth on the table ([`crate::cloth`]), stepped after rapier.
     pub(super) cloth: Option<Cloth>,
+    /// A cable on the table ([`crate::cable`]), stepped after rapier (and the cloth).
+    pub(super) cable: Option<Cable>,
 }
 
 impl World {

@@ -1,12 +1,13 @@
 //! The physics step: actuators and compliance springs, the palm's motion, rapier's
-//! step, the cloth after it, and the checks that stop a world gone wrong.
+//! step, the deformable bodies (cloth, cable) after it, and the checks that stop a world
+//! gone wrong.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 use rapier3d::prelude::*;
 
 use super::World;
-use crate::cloth::TipMotion;
 use crate::convert;
+use crate::xpbd::TipMotion;
 
 impl World {
     /// Point each fingertip's joint motors at FK(measured actuators) with the compliance
@@ -85,7 +86,7 @@ impl World {
         self.update_fingers();
         self.move_palm(dt);
         self.drive_thread();
-        let cloth_starts: Vec<Vector3<f64>> = if self.s.cloth.is_some() {
+        let tip_starts: Vec<Vector3<f64>> = if self.has_deformable() {
             (0..self.hand.num_fingers())
                 .map(|k| self.tip_position(k))
                 .collect()
@@ -118,10 +119,10 @@ impl World {
             body.reset_torques(false);
         }
         self.track_thread(dt);
-        // With a cloth, the same pass over the tips' contacts gives each tip's squeeze: its
-        // normal force against the table or another tip.
+        // With a deformable body, the same pass over the tips' contacts gives each tip's
+        // squeeze: its normal force against the table or another tip.
         let radius = self.hand.spec().tip.radius;
-        let mut motions: Vec<TipMotion> = cloth_starts
+        let mut motions: Vec<TipMotion> = tip_starts
             .iter()
             .enumerate()
             .map(|(k, &start)| TipMotion {
@@ -133,11 +134,14 @@ impl World {
             })
             .collect();
         self.read_tip_contacts(dt, &mut motions);
-        // The cloth follows rapier's step: each fingertip sphere sweeps from where it was to
-        // where it is now.
+        // The deformable bodies follow rapier's step: each fingertip sphere sweeps from where
+        // it was to where it is now.
         let g = self.params.gravity;
         if let Some(cloth) = self.s.cloth.as_mut() {
             cloth.step(dt, g, &motions);
+        }
+        if let Some(cable) = self.s.cable.as_mut() {
+            cable.step(dt, g, &motions);
         }
         self.steps_since_sense += 1;
         self.check();
@@ -168,6 +172,12 @@ impl World {
         if let Some(c) = &self.s.cloth {
             if !c.is_finite() {
                 self.s.error = Some("non-finite cloth state".into());
+                return;
+            }
+        }
+        if let Some(c) = &self.s.cable {
+            if !c.is_finite() {
+                self.s.error = Some("non-finite cable state".into());
                 return;
             }
         }
