@@ -41,6 +41,7 @@ nav:
   - Home: index.md
   - Hands and kinematics: hands.md
   - Physics model: physics.md
+  - Cable model (task in progress): cable.md
   - Environments:
       - Using the envs: environments.md
       - Cube repositioning: cube.md
