@@ -208,6 +208,11 @@ def test_paper_suite_plan_and_skips(tmp_path):
         assert r.cfg["ppo"] == yaml.safe_load(open(os.path.join(ROOT, "python", "deltahands", "configs", "cube_reposition.yaml" if r.task == "cube" else "cap_twist.yaml")))["ppo"]
     with pytest.raises(ArgumentError, match="not in suite"):
         plan(suite, str(tmp_path), tasks=["cube", "nope"])
+    # Disjoint action spaces split a suite between processes.
+    p = plan(suite, str(tmp_path), tasks=["cloth"], spaces=["paper-5", "synergy:square"])
+    assert [(r.space, r.seed) for r in p.runs] == [(s, k) for k in (0, 1, 2) for s in ("paper-5", "synergy:square")]
+    with pytest.raises(ArgumentError, match=r"argument `spaces`: 'synergy:circle' not in suite.*allowed: paper-12, paper-9, paper-5, synergy:square"):
+        plan(suite, str(tmp_path), tasks=["cloth"], spaces=["synergy:circle"])
 
     # A task whose env is not registered is skipped with the reason, the others run.
     s = yaml.safe_load(open(_tiny_suite(tmp_path / "tiny.yaml")))

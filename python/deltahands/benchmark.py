@@ -252,14 +252,19 @@ def rollout_steps(cfg: dict) -> int:
     return int(math.ceil(int(cfg["total_timesteps"]) / batch) * batch)
 
 
-def plan(suite: dict, out: str, tasks=None) -> Plan:
-    """Every run of the suite (restricted to `tasks`, train task names), skipping tasks that
-    cannot run here (with the reason)."""
+def plan(suite: dict, out: str, tasks=None, spaces=None) -> Plan:
+    """Every run of the suite (restricted to `tasks`, train task names, and to `spaces`,
+    action-space row names), skipping tasks that cannot run here (with the reason)."""
     names = [t["task"] for t in suite["tasks"]]
     if tasks:
         unknown = [t for t in tasks if t not in names]
         if unknown:
             raise ArgumentError(f"argument `tasks`: {', '.join(map(repr, unknown))} not in suite {suite['name']!r}; allowed: {', '.join(names)}")
+    if spaces:
+        rows = list(dict.fromkeys(space_name(s) for t in suite["tasks"] if not tasks or t["task"] in tasks for s in t["action_spaces"]))
+        unknown = [s for s in spaces if s not in rows]
+        if unknown:
+            raise ArgumentError(f"argument `spaces`: {', '.join(map(repr, unknown))} not in suite {suite['name']!r}; allowed: {', '.join(rows)}")
     p = Plan(suite=suite, out=out)
     order = []
     for ti, entry in enumerate(suite["tasks"]):
@@ -272,6 +277,8 @@ def plan(suite: dict, out: str, tasks=None) -> Plan:
         seeds = entry.get("seeds", suite["seeds"])
         for si, space in enumerate(entry["action_spaces"]):
             name = space_name(space)
+            if spaces and name not in spaces:
+                continue
             p.cells.append((entry, space, run_config(entry, space, seeds[0], suite["_path"])))
             for k, seed in enumerate(seeds):
                 cfg = run_config(entry, space, seed, suite["_path"])
@@ -512,8 +519,10 @@ def _measured(path: str, ra: dict, cfg: dict) -> bool:
     return same and all(old.get(k) == v for k, v in ra.items())
 
 
-def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, random_actions: bool = True, log=print) -> dict:
-    """Run every unfinished run of the suite into `out` (see the module docstring). Returns
+def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, random_actions: bool = True, log=print, spaces=None) -> dict:
+    """Run every unfinished run of the suite into `out` (see the module docstring), only
+    those of `tasks` and `spaces` (action-space row names) when given: two processes given
+    disjoint `spaces` and separate `out` directories share a machine or split a suite. Returns
     `trained` and `skipped` (finished before) run keys, `failed` (key -> error), the
     `skipped_tasks` (task -> reason) and `random_actions` (cells measured)."""
     import torch
@@ -521,7 +530,7 @@ def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, rand
 
     torch.set_num_threads(1)
     suite = load_suite(suite_path)
-    p = plan(suite, out, tasks)
+    p = plan(suite, out, tasks, spaces)
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, ".gitignore"), "w") as f:
         f.write(GITIGNORE)

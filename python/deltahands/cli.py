@@ -162,7 +162,7 @@ def _benchmark(args) -> int:
         from .benchmark import load_suite
 
         out = os.path.join("runs", f"benchmark_{load_suite(args.suite)['name']}")
-    r = run_suite(args.suite, out, tasks=args.tasks, progress=not args.no_progress, random_actions=not args.no_random_actions)
+    r = run_suite(args.suite, out, tasks=args.tasks, spaces=args.spaces, progress=not args.no_progress, random_actions=not args.no_random_actions)
     print(f"trained {len(r['trained'])} runs, {len(r['skipped'])} were finished before, {len(r['failed'])} failed; results in {out}")
     for task, why in r["skipped_tasks"].items():
         print(f"skipped task {task!r}: {why}")
@@ -272,6 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("suite", help="suite YAML (training/suites/paper.yaml) or a name in training/suites/ (smoke, paper)")
     b.add_argument("--out", help="results directory (default runs/benchmark_<suite name>); finished runs in it are skipped")
     b.add_argument("--tasks", nargs="+", metavar="TASK", help=f"run only these tasks of the suite ({' '.join(task_names)})")
+    b.add_argument("--spaces", nargs="+", metavar="SPACE", help="run only these action spaces (row names, e.g. paper-5 synergy:square)")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-random-actions", action="store_true", help="skip the training-free random-action measure")
     b.add_argument("--no-report", action="store_true", help="do not write the report at the end")
