@@ -135,6 +135,33 @@ def test_bad_input_raises_named_errors_and_env_stays_usable(env_id):
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("when", ["step", "reset"])
+def test_a_rust_panic_is_an_internal_error_and_the_env_refuses_more_calls(env_id, when):
+    env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", num_threads=2)
+    env.reset(seed=0)
+    env.unwrapped.inject_panic(2)
+    call = (lambda: env.step(np.zeros(env.action_space.shape))) if when == "step" else (lambda: env.reset(seed=1))
+    with pytest.raises(dh.InternalError, match=rf"^{when}: env 2: injected panic \(test hook\)\. This is a bug") as e:
+        call()
+    # Both a DeltaHandsError and a RuntimeError, so `except Exception` catches it (pyo3's
+    # PanicException is a BaseException).
+    assert isinstance(e.value, dh.DeltaHandsError) and isinstance(e.value, RuntimeError)
+    for again in (call, lambda: env.unwrapped.get_state(0)):
+        with pytest.raises(dh.InternalError, match=rf"unusable since an internal error \({when}: env 2: injected panic"):
+            again()
+    env.close()
+    # Other envs are unaffected.
+    single = gym.make(env_id)
+    single.reset(seed=0)
+    single.unwrapped.inject_panic()
+    with pytest.raises(dh.InternalError, match=r"^step: env 0: injected panic"):
+        single.step(single.action_space.sample())
+    fresh = gym.make(env_id)
+    obs, _ = fresh.reset(seed=0)
+    assert np.isfinite(obs).all()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
 def test_physics_error_truncates_one_episode(env_id):
     env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
     env.reset(seed=0)

@@ -8,7 +8,7 @@
 
 from . import grasp, kinematics, synergies
 from ._native import HandSpec, __version__
-from .errors import ArgumentError, ClosedEnvironmentError, ConfigError, DeltaHandsError, UnknownNameError
+from .errors import ArgumentError, ClosedEnvironmentError, ConfigError, DeltaHandsError, InternalError, UnknownNameError
 from .synergies import Synergy
 
 try:  # gymnasium is a dependency; registration is what a user expects on import
@@ -29,5 +29,6 @@ __all__ = [
     "UnknownNameError",
     "ArgumentError",
     "ClosedEnvironmentError",
+    "InternalError",
     "__version__",
 ]

@@ -27,8 +27,15 @@ class MissingExtraError(DeltaHandsError, ImportError):
     """A feature needs an optional extra that is not installed; the message says which."""
 
 
+class InternalError(DeltaHandsError, RuntimeError):
+    """A bug in deltahands: a Rust panic during a call (a step, a reset, a constructor).
+    The message names the operation and, for a step or reset, the env index; an env whose
+    call panicked refuses every later call (its worlds may be half-stepped). Unlike pyo3's
+    own `PanicException`, a `BaseException`, ``except Exception`` catches it."""
+
+
 class ClosedEnvironmentError(DeltaHandsError, _gym_error.ClosedEnvironmentError):
     """A call on an env after its `close()` (also Gymnasium's ClosedEnvironmentError)."""
 
 
-__all__ = ["DeltaHandsError", "ConfigError", "UnknownNameError", "ArgumentError", "ClosedEnvironmentError", "MissingExtraError"]
+__all__ = ["DeltaHandsError", "ConfigError", "UnknownNameError", "ArgumentError", "ClosedEnvironmentError", "InternalError", "MissingExtraError"]

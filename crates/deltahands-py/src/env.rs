@@ -16,13 +16,20 @@ use pyo3::types::{PyBytes, PyDict};
 use serde_json::Value as Json;
 
 use crate::arrays::out;
-use crate::errors::{argument, to_py, IntoPyResult};
+use crate::errors::{argument, internal, panic_text, to_py, IntoPyResult};
 use crate::hand::PyHandSpec;
 use crate::values::{from_json, from_value, to_json};
 
+/// The batch and, once a Rust panic has interrupted one of its calls, what happened:
+/// its worlds may be half-stepped then, so every later call is refused.
+struct Inner {
+    batch: Box<dyn AnyBatch>,
+    broken: Option<String>,
+}
+
 #[pyclass(module = "deltahands._native", name = "Batch", frozen)]
 pub struct PyBatch {
-    inner: Mutex<Box<dyn AnyBatch>>,
+    inner: Mutex<Inner>,
     task: &'static TaskEntry,
     layout: Vec<(String, usize, bool)>,
     flags: Vec<&'static str>,
@@ -142,6 +149,46 @@ fn hand_or_default(hand: Option<&PyHandSpec>, t: &TaskEntry) -> PyResult<deltaha
 }
 
 impl PyBatch {
+    /// Runs `f` on the batch under its lock, with the GIL held. A Rust panic in `f`
+    /// becomes `InternalError` naming `op` (and the env, when the panic came from one
+    /// env's step or reset), and the batch refuses every call after it.
+    fn locked<T>(&self, op: &str, f: impl FnOnce(&mut dyn AnyBatch) -> T) -> PyResult<T> {
+        let mut g = match self.inner.lock() {
+            Ok(g) => g,
+            Err(_) => {
+                return Err(internal(format!(
+                    "{op}: this env is unusable after an internal error; make a new one"
+                )))
+            }
+        };
+        if let Some(why) = &g.broken {
+            return Err(internal(format!(
+                "{op}: this env is unusable since an internal error ({why}); make a new one"
+            )));
+        }
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(g.batch.as_mut()))) {
+            Ok(v) => Ok(v),
+            Err(payload) => {
+                let why = format!("{op}: {}", panic_text(payload.as_ref()));
+                g.broken = Some(why.clone());
+                Err(internal(format!(
+                    "{why}. This is a bug in deltahands (a Rust panic), please report it with \
+                     the env's arguments, seed and actions; the env refuses further calls"
+                )))
+            }
+        }
+    }
+
+    /// [`Self::locked`] with the GIL released (stepping, resetting, state).
+    fn detached<T: Send>(
+        &self,
+        py: Python<'_>,
+        op: &str,
+        f: impl FnOnce(&mut dyn AnyBatch) -> T + Send,
+    ) -> PyResult<T> {
+        py.detach(|| self.locked(op, f))
+    }
+
     fn check_index(&self, i: usize) -> PyResult<()> {
         if i >= self.n {
             return Err(argument(
@@ -191,9 +238,11 @@ fn make_batch(
     let t = find(task).py()?;
     let (args, cfg) = overrides(arguments, task_config)?;
     let h = hand.hand.clone();
-    let b = py
-        .detach(|| (t.build)(h, num_envs, num_threads, &args, &cfg))
-        .py()?;
+    let b = py.detach(|| {
+        crate::errors::guard(&format!("constructing a {} batch", t.name), || {
+            (t.build)(h, num_envs, num_threads, &args, &cfg).py()
+        })
+    })?;
     let (flags, values) = b.info_keys();
     Ok(PyBatch {
         task: t,
@@ -207,7 +256,10 @@ fn make_batch(
         act_dim: b.act_dim(),
         flags,
         values,
-        inner: Mutex::new(b),
+        inner: Mutex::new(Inner {
+            batch: b,
+            broken: None,
+        }),
     })
 }
 
@@ -295,38 +347,36 @@ impl PyBatch {
     }
     /// Time limit of an episode in env steps.
     #[getter]
-    fn max_episode_steps(&self) -> usize {
-        self.inner.lock().expect("env lock").time_limit()
+    fn max_episode_steps(&self) -> PyResult<usize> {
+        self.locked("max_episode_steps", |b| b.time_limit())
     }
     /// Change every env's time limit (env steps) from the next step on.
     fn set_time_limit(&self, limit: usize) -> PyResult<()> {
         if limit == 0 {
             return Err(argument("max_episode_steps", "must be >= 1, got 0"));
         }
-        self.inner.lock().expect("env lock").set_time_limit(limit);
-        Ok(())
+        self.locked("set_time_limit", |b| b.set_time_limit(limit))
     }
     /// When an ended episode's env starts the next: `same_step`, `next_step` or
     /// `disabled`.
     #[getter]
-    fn get_autoreset_mode(&self) -> &'static str {
-        match self.inner.lock().expect("env lock").autoreset() {
+    fn get_autoreset_mode(&self) -> PyResult<&'static str> {
+        Ok(match self.locked("autoreset_mode", |b| b.autoreset())? {
             Autoreset::SameStep => "same_step",
             Autoreset::NextStep => "next_step",
             Autoreset::Disabled => "disabled",
-        }
+        })
     }
     #[setter]
     fn set_autoreset_mode(&self, mode: &str) -> PyResult<()> {
         let m = Autoreset::parse(mode).py()?;
-        self.inner.lock().expect("env lock").set_autoreset(m);
-        Ok(())
+        self.locked("autoreset_mode", |b| b.set_autoreset(m))
     }
     /// Next-step mode: the envs that reset in their next step.
     #[getter]
-    fn get_pending_resets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<bool>> {
-        let p = self.inner.lock().expect("env lock").pending_resets();
-        out(py, &[self.n], &[], p)
+    fn get_pending_resets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<bool>>> {
+        let p = self.locked("pending_resets", |b| b.pending_resets())?;
+        Ok(out(py, &[self.n], &[], p))
     }
     #[setter]
     fn set_pending_resets(&self, pending: Vec<bool>) -> PyResult<()> {
@@ -336,21 +386,17 @@ impl PyBatch {
                 format!("expected {} values, got {}", self.n, pending.len()),
             ));
         }
-        self.inner
-            .lock()
-            .expect("env lock")
-            .set_pending_resets(&pending);
-        Ok(())
+        self.locked("pending_resets", |b| b.set_pending_resets(&pending))
     }
     /// Env steps of env i's episode so far.
     fn elapsed_steps(&self, i: usize) -> PyResult<usize> {
         self.check_index(i)?;
-        Ok(self.inner.lock().expect("env lock").elapsed_steps(i))
+        self.locked("elapsed_steps", |b| b.elapsed_steps(i))
     }
     /// Env i's saved state: versioned bytes with everything that changes as it steps.
     fn get_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyBytes>> {
         self.check_index(i)?;
-        let s = py.detach(|| self.inner.lock().expect("env lock").get_state(i));
+        let s = self.detached(py, &format!("get_state of env {i}"), |b| b.get_state(i))?;
         Ok(PyBytes::new(py, &s))
     }
     /// Restore env i from a state of `get_state` (of an env of the same task, hand and
@@ -363,15 +409,15 @@ impl PyBatch {
     ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
         self.check_index(i)?;
         let s = state.to_vec();
-        let obs = py
-            .detach(|| self.inner.lock().expect("env lock").set_state(i, &s))
+        let obs = self
+            .detached(py, &format!("set_state of env {i}"), |b| b.set_state(i, &s))?
             .py()?;
         Ok(out(py, &[self.obs_dim], &[], obs))
     }
     /// The resolved task config, flat, as a dict.
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v = self.inner.lock().expect("env lock").config();
+        let v = self.locked("config", |b| b.config())?;
         from_json(py, &v)
     }
 
@@ -391,7 +437,7 @@ impl PyBatch {
                 format!("expected {} values, got {}", self.n, mask.len()),
             ));
         }
-        let obs = py.detach(|| self.inner.lock().expect("env lock").reset_some(&mask, seed));
+        let obs = self.detached(py, "reset", |b| b.reset_some(&mask, seed))?;
         Ok(out(py, &[self.n, self.obs_dim], &[], obs))
     }
 
@@ -416,7 +462,7 @@ impl PyBatch {
             .as_slice()
             .map_err(|_| argument("actions", "must be C-contiguous"))?
             .to_vec();
-        let s = py.detach(|| self.inner.lock().expect("env lock").step(&a));
+        let s = self.detached(py, "step", |b| b.step(&a))?;
         self.step_arrays(py, s)
     }
 
@@ -424,7 +470,7 @@ impl PyBatch {
     fn task_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         self.check_index(i)?;
         let d = PyDict::new(py);
-        for (k, v) in self.inner.lock().expect("env lock").task_state(i) {
+        for (k, v) in self.locked("task_state", |b| b.task_state(i))? {
             d.set_item(k, from_value(py, &v)?)?;
         }
         Ok(d)
@@ -437,53 +483,59 @@ impl PyBatch {
     /// point sets by name (the cloth's particles under `cloth`, (n, n, 3)).
     fn render_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         self.check_index(i)?;
-        let g = self.inner.lock().expect("env lock");
-        let view = g.render(i);
-        let d = hand_state(py, view.world)?;
-        let mut bodies = Vec::new();
-        for b in view.bodies {
-            match b {
-                Drawable::Box {
-                    pose,
-                    half,
-                    colour,
-                    wire,
-                } => bodies.push(body(py, "box", pose, half.to_vec(), colour, wire)?),
-                Drawable::Cylinder {
-                    pose,
-                    radius,
-                    half_height,
-                    colour,
-                    wire,
-                } => bodies.push(body(
-                    py,
-                    "cylinder",
-                    pose,
-                    vec![radius, half_height],
-                    colour,
-                    wire,
-                )?),
-                Drawable::Points { key, shape, points } => {
-                    d.set_item(key, out(py, &shape, &[], points))?
+        self.locked("render_state", |b| -> PyResult<Bound<'py, PyDict>> {
+            let view = b.render(i);
+            let d = hand_state(py, view.world)?;
+            let mut bodies = Vec::new();
+            for b in view.bodies {
+                match b {
+                    Drawable::Box {
+                        pose,
+                        half,
+                        colour,
+                        wire,
+                    } => bodies.push(body(py, "box", pose, half.to_vec(), colour, wire)?),
+                    Drawable::Cylinder {
+                        pose,
+                        radius,
+                        half_height,
+                        colour,
+                        wire,
+                    } => bodies.push(body(
+                        py,
+                        "cylinder",
+                        pose,
+                        vec![radius, half_height],
+                        colour,
+                        wire,
+                    )?),
+                    Drawable::Points { key, shape, points } => {
+                        d.set_item(key, out(py, &shape, &[], points))?
+                    }
                 }
             }
-        }
-        d.set_item("bodies", bodies)?;
-        Ok(d)
+            d.set_item("bodies", bodies)?;
+            Ok(d)
+        })?
     }
 
     /// Env 0's observation with each term's values set to its position in
     /// `observation_layout` plus 1, as its writer names it (a check of the layout).
-    fn marker_observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f32>> {
-        let obs = self.inner.lock().expect("env lock").marker_observation();
-        out(py, &[self.obs_dim], &[], obs)
+    fn marker_observation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
+        let obs = self.locked("marker_observation", |b| b.marker_observation())?;
+        Ok(out(py, &[self.obs_dim], &[], obs))
     }
 
     /// Make env i's next step fail (tests of physics-error handling).
     fn inject_fault(&self, i: usize) -> PyResult<()> {
         self.check_index(i)?;
-        self.inner.lock().expect("env lock").inject_fault(i);
-        Ok(())
+        self.locked("inject_fault", |b| b.inject_fault(i))
+    }
+
+    /// Make env i's next reset or step panic (tests of `InternalError`).
+    fn inject_panic(&self, i: usize) -> PyResult<()> {
+        self.check_index(i)?;
+        self.locked("inject_panic", |b| b.inject_panic(i))
     }
 }
 

@@ -42,3 +42,25 @@ impl<T> IntoPyResult<T> for Result<T, Error> {
         self.map_err(to_py)
     }
 }
+
+/// `InternalError` (a `DeltaHandsError` and a `RuntimeError`): a bug, not bad input.
+pub fn internal(message: String) -> PyErr {
+    Python::attach(|py| raise(py, "InternalError", message))
+}
+
+/// The message of a caught panic's payload.
+pub fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    deltahands_sim::batch::panic_message(payload)
+}
+
+/// Runs `f`, turning a Rust panic into `InternalError` naming `op` instead of pyo3's
+/// `PanicException`, which derives from `BaseException` and escapes `except Exception`.
+pub fn guard<T>(op: &str, f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => Err(internal(format!(
+            "{op}: {}. This is a bug in deltahands (a Rust panic), please report it",
+            panic_text(payload.as_ref())
+        ))),
+    }
+}

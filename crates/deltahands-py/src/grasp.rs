@@ -80,12 +80,14 @@ fn grasp_quality<'py>(
         })?;
     }
     let q: Vec<_> = py.detach(|| {
-        grasps
-            .par_iter()
-            .enumerate()
-            .map(|(i, g)| quality(g, &v3(&c[3 * i..]), r[i], &params))
-            .collect()
-    });
+        crate::errors::guard("grasp.quality", || {
+            Ok(grasps
+                .par_iter()
+                .enumerate()
+                .map(|(i, g)| quality(g, &v3(&c[3 * i..]), r[i], &params))
+                .collect())
+        })
+    })?;
     Ok((
         out(py, &[b], &[], q.iter().map(|q| q.force_closure).collect()),
         out(py, &[b], &[], q.iter().map(|q| q.epsilon).collect()),
@@ -159,10 +161,12 @@ fn grasp_samples<'py>(
     let obj = ycb(object).py()?;
     let gh = GraspHand::new(hand.hand.spec().name.clone(), hand.hand.clone(), space).py()?;
     let (poses, samples) = py.detach(|| {
-        let poses = palm_poses(&gh, &obj, &params);
-        let s = evaluate(&gh, &obj, &poses, &params, seed, start..start + count);
-        (poses, s)
-    });
+        crate::errors::guard("grasp sampling", || {
+            let poses = palm_poses(&gh, &obj, &params);
+            let s = evaluate(&gh, &obj, &poses, &params, seed, start..start + count);
+            Ok((poses, s))
+        })
+    })?;
     let nf = gh.hand.num_fingers();
     let m = gh.hand.num_actuators();
     let d = PyDict::new(py);

@@ -153,7 +153,31 @@ impl<T: Task> BatchEnv<T> {
         }
     }
 
+    /// Run `f` on every slot, in parallel on the batch's pool. A panic in one env's `f`
+    /// is caught there, the other envs finish, and it is raised again on the caller's
+    /// thread with the env's index in its message (`env 3: ...`), the lowest index if
+    /// several panicked, so the bindings can name it (`InternalError`).
     fn run<F>(&mut self, f: F)
+    where
+        F: Fn(usize, &mut Slot<T>) + Sync + Send,
+    {
+        let first: std::sync::Mutex<Option<(usize, String)>> = std::sync::Mutex::new(None);
+        let guarded = |i: usize, s: &mut Slot<T>| {
+            if let Err(payload) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(i, s)))
+            {
+                let mut g = first.lock().unwrap_or_else(|e| e.into_inner());
+                if g.as_ref().is_none_or(|(j, _)| i < *j) {
+                    *g = Some((i, panic_message(payload.as_ref())));
+                }
+            }
+        };
+        self.run_unguarded(guarded);
+        if let Some((i, message)) = first.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            std::panic::resume_unwind(Box::new(format!("env {i}: {message}")));
+        }
+    }
+
+    fn run_unguarded<F>(&mut self, f: F)
     where
         F: Fn(usize, &mut Slot<T>) + Sync + Send,
     {
@@ -275,6 +299,17 @@ impl<T: Task> BatchEnv<T> {
             }
         }
         b
+    }
+}
+
+/// The message of a panic's payload (`panic!` gives a `&str` or a `String`).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".to_string()
     }
 }
 

@@ -257,6 +257,11 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         """Make the next step fail (for tests of physics-error handling)."""
         self._open().inject_fault(0)
 
+    def inject_panic(self):
+        """Make the next reset or step panic in Rust, as a bug would (for tests of
+        `InternalError`); the env is unusable afterwards."""
+        self._open().inject_panic(0)
+
 
 def _as_state(state) -> bytes:
     if not isinstance(state, (bytes, bytearray, memoryview)):
@@ -385,6 +390,11 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
     def inject_fault(self, i: int):
         """Make env i's next step fail (for tests of physics-error handling)."""
         self._open().inject_fault(_index(i, self.num_envs))
+
+    def inject_panic(self, i: int):
+        """Make env i's next reset or step panic in Rust, as a bug would (for tests of
+        `InternalError`); the env is unusable afterwards."""
+        self._open().inject_panic(_index(i, self.num_envs))
 
 
 def _index(i, n) -> int:

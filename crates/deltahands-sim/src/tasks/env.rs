@@ -30,6 +30,8 @@ pub struct TaskEnv<T: Task> {
     limit: usize,
     physics_steps: usize,
     layout: Vec<Term>,
+    /// The next reset or step panics (tests of panic handling; see [`Self::inject_panic`]).
+    panic_next: bool,
 }
 
 /// The full observation layout of a config: the hand's terms, the task's public terms,
@@ -84,6 +86,7 @@ impl<T: Task> TaskEnv<T> {
             base,
             rng: Pcg64::seed_from_u64(0),
             steps: 0,
+            panic_next: false,
         })
     }
 
@@ -159,7 +162,20 @@ impl<T: Task> TaskEnv<T> {
         self.cx.driver.inject_fault();
     }
 
+    /// The next reset or step panics, as a bug would: the tests of the bindings' panic
+    /// handling (`InternalError`) need a panic that nothing valid can cause.
+    pub fn inject_panic(&mut self) {
+        self.panic_next = true;
+    }
+
+    fn injected_panic(&mut self) {
+        if std::mem::take(&mut self.panic_next) {
+            panic!("injected panic (test hook)");
+        }
+    }
+
     pub fn reset(&mut self, obs: &mut [f32]) {
+        self.injected_panic();
         self.cx.world.restore(&self.base);
         self.task.reset(&mut self.cx, &mut self.rng);
         self.cx.driver.start(&self.cx.world);
@@ -169,6 +185,7 @@ impl<T: Task> TaskEnv<T> {
 
     /// Apply one action (validated: `action_dim` finite values in [-1, 1]).
     pub fn step(&mut self, action: &[f32], obs: &mut [f32]) -> StepOut<T::Info> {
+        self.injected_panic();
         let dt = self.cx.cfg.common.control_dt;
         let failed = self
             .cx

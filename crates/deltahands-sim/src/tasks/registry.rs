@@ -153,6 +153,8 @@ pub trait AnyBatch: Send {
     /// (layout checks).
     fn marker_observation(&self) -> Vec<f32>;
     fn inject_fault(&mut self, i: usize);
+    /// Env i's next reset or step panics (tests of panic handling).
+    fn inject_panic(&mut self, i: usize);
     /// Reset the envs where `mask` is true (env i reseeded `seed + i` with a seed).
     fn reset_some(&mut self, mask: &[bool], seed: Option<u64>) -> Vec<f32>;
     fn autoreset(&self) -> Autoreset;
@@ -251,6 +253,9 @@ impl<T: Task> AnyBatch for BatchEnv<T> {
     }
     fn inject_fault(&mut self, i: usize) {
         self.env_mut(i).inject_fault();
+    }
+    fn inject_panic(&mut self, i: usize) {
+        self.env_mut(i).inject_panic();
     }
     fn reset_some(&mut self, mask: &[bool], seed: Option<u64>) -> Vec<f32> {
         BatchEnv::reset_some(self, mask, seed)
