@@ -195,7 +195,7 @@ class ClothScriptedPolicy:
 
     PHASES = ("approach", "descend", "gather", "squeeze", "lift", "carry", "release", "retreat", "done")
 
-    def __init__(self, env, inset_x=0.009, inset_in=0.010, gap=0.010, press=0.0003, hover=0.0004, squeeze=0.006, lift=0.008, hz=0.056, gather_steps=10, place=0.006, dtheta=0.15, margin=0.018, open=0.004, commands: str | None = None):
+    def __init__(self, env, inset_x=0.009, inset_in=0.010, gap=0.010, press=0.0003, hover=0.0004, squeeze=0.006, lift=0.008, hz=0.056, gather_steps=10, place=0.006, dtheta=0.15, margin=0.018, open=0.004, out=0.0, second: dict | None = None, commands: str | None = None):
         u = env.unwrapped
         self.env = u
         self.hand = u.hand
@@ -205,10 +205,16 @@ class ClothScriptedPolicy:
         _, self.rot = self.hand.finger_frames()
         self.stroke = np.asarray(self.hand.actuator_stroke)
         a = np.asarray(self.hand.finger_angles)
-        wx, wy = np.cos(a), -np.sin(a)  # palm down: hand y is world -y
-        self.corner = (wx > 0).astype(int)
-        self.inner = wy > 0
-        self.k = dict(inset_x=inset_x, inset_in=inset_in, gap=gap, press=press, hover=hover, squeeze=squeeze, lift=lift, hz=hz, gather_steps=gather_steps, place=place, dtheta=dtheta, margin=margin, open=open)
+        # Each finger's direction from the palm centre in the world: palm down, hand y is world -y.
+        self.w = np.stack([np.cos(a), -np.sin(a), np.zeros_like(a)], axis=1)
+        self.folds = int(u._kwargs.get("folds", 1))
+        self.k1 = dict(inset_x=inset_x, inset_in=inset_in, gap=gap, press=press, hover=hover, squeeze=squeeze, lift=lift, hz=hz, gather_steps=gather_steps, place=place, dtheta=dtheta, margin=margin, open=open, out=out)
+        unknown = set(second or {}) - set(self.k1)
+        if unknown:
+            raise ValueError(f"second: unknown parameters {sorted(unknown)}; allowed: {sorted(self.k1)}")
+        # The second fold carries a doubled strip half as long: its own radius margin etc.
+        self.k2 = {**self.k1, **self.SECOND, **(second or {})}
+        self.k = self.k1
         self.layout = _slices(u.observation_layout)
         if "fingertip_positions" not in self.layout:
             raise ValueError("ClothScriptedPolicy needs privileged=True observations")
@@ -218,8 +224,20 @@ class ClothScriptedPolicy:
             raise ValueError("ClothScriptedPolicy needs control='actuators' and wrist_yaw=False")
         self.reset()
 
+    # The second fold's own parameters (its outer tips end inside the doubled flap).
+    SECOND: dict = {"out": 0.02, "open": 0.0}
+
     def reset(self):
-        self.phase, self.t, self.c, self.theta = 0, 0, None, 0.0
+        self.phase, self.t, self.c, self.theta, self.fold = 0, 0, None, 0.0, 0
+        self.k = self.k1
+
+    # Per fold, the keypoints (indices into the 9, see the env docstring) of the moving
+    # edge's two ends, of the far point across that sets the direction it moves in, and of
+    # the fold line. The first fold moves the edge (0,0)-(1,0) onto the (0,1) side; the
+    # second folds the doubled strip that leaves across the other mid-line: its moving edge
+    # runs from the crease end (0,0.5) to the corner (0,1) (under which the folded corner
+    # (0,0) now lies) and goes onto the (1,*) side.
+    FOLD_KEYPOINTS = ({"edge": (0, 1), "far": (0, 2), "line": (5, 6)}, {"edge": (5, 2), "far": (5, 6), "line": (8, 7)})
 
     def _keypoints(self, obs):
         kp = obs[self.layout["cloth_keypoints"]].reshape(9, 3).astype(float)
@@ -229,13 +247,19 @@ class ClothScriptedPolicy:
     def _plan(self, obs):
         k = self.k
         kp = self._keypoints(obs)
-        ux = kp[1] - kp[0]
+        f = self.FOLD_KEYPOINTS[self.fold]
+        e0, e1 = kp[f["edge"][0]], kp[f["edge"][1]]
+        ux = e1 - e0
         ux /= np.linalg.norm(ux)
-        uy = kp[2] - kp[0]
+        uy = kp[f["far"][1]] - kp[f["far"][0]]
         uy -= ux * (uy @ ux)
         self.uy = uy / np.linalg.norm(uy)
+        # The pair of fingers on each end of the edge, and in each pair the one on the
+        # cloth's side of it (inner) and the one outside (outer).
+        self.corner = (self.w @ ux > 0).astype(int)
+        self.inner = self.w @ self.uy > 0
         dy = self.uy * (k["inset_in"] - self.r)
-        self.c = np.array([kp[0] + ux * k["inset_x"] + dy, kp[1] - ux * k["inset_x"] + dy])
+        self.c = np.array([e0 + ux * k["inset_x"] + dy, e1 - ux * k["inset_x"] + dy])
         self.F = self.c.copy()
         self.R, self.phi0, self.phi1 = 0.0, 0.0, np.pi
 
@@ -245,13 +269,14 @@ class ClothScriptedPolicy:
         (slack, not drag)."""
         kp = self._keypoints(obs)
         tips = obs[self.layout["fingertip_positions"]].reshape(-1, 3).astype(float)
-        mid = 0.5 * (kp[5] + kp[6])
+        f = self.FOLD_KEYPOINTS[self.fold]
+        mid = 0.5 * (kp[f["line"][0]] + kp[f["line"][1]])
         inner = np.array([tips[(self.corner == c) & self.inner][0] for c in (0, 1)])
         patch = inner - np.array([0.0, 0.0, self.r])
         self.F = np.array([p - self.uy * ((p - mid) @ self.uy) for p in patch])
         self.F[:, 2] = 0.0
         d = np.array([np.linalg.norm((p - f)[:2]) for p, f in zip(patch, self.F)]).mean()
-        length = 0.5 * np.linalg.norm(kp[2] - kp[0]) - self.k["inset_in"]
+        length = 0.5 * np.linalg.norm(kp[f["far"][1]] - kp[f["far"][0]]) - self.k["inset_in"]
         self.R = float(min(d, length))
         # Where the inner tip is relative to its patch, and the pinch point to the inner tip.
         self.phi1 = float(np.pi - np.arcsin(min(0.99, self.k["place"] / self.R)))
@@ -270,6 +295,11 @@ class ClothScriptedPolicy:
     def __call__(self, obs):
         k = self.k
         palm = np.asarray(self.env.task_state()["palm"])
+        if self.PHASES[self.phase] == "done" and self.fold + 1 < self.folds:
+            # The next fold starts from where this one left the cloth.
+            self.fold += 1
+            self.phase, self.t, self.c, self.theta = 0, 0, None, 0.0
+            self.k = self.k2
         if self.c is None:
             self._plan(obs)
         name = self.PHASES[self.phase]
@@ -307,6 +337,9 @@ class ClothScriptedPolicy:
             up, s_out = zc - z_in, r + k["open"]
         else:
             pts, zc = self._arc(np.pi)
+            # Away from the fold line while rising by `out`: the outer tips, inside the
+            # folded flap after the carry, leave it over its edge instead of lifting it.
+            pts = pts + self.uy * k["out"]
             up, s_out = zc - z_in + 0.015, r + k["open"]
         palm_t = self._palm(pts, z_in, z_out, up)
         err = palm_t - palm

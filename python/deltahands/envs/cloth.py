@@ -72,8 +72,8 @@ DOC = """
     when that step terminates): 1.5
     times what the scripted fold needs per fold (the slowest of 100 seeds, 83 steps),
     registered as 125 steps (6.25 s) for one fold; `deltahands.envs.cloth.time_limit(folds)`
-    gives it for a level (249 for two folds, extrapolated: there is no scripted second fold;
-    pass it as `max_episode_steps`). A physics error (non-finite cloth or body state, a body escaping)
+    gives it for a level (249 for two folds, 1.6 times the at most 156 steps that the
+    scripted two-fold gait takes; pass it as `max_episode_steps`). A physics error (non-finite cloth or body state, a body escaping)
     truncates the episode with zero reward and `info["physics_error"]`. The info also has
     `normalized_performance`, `fold_error` (m), `held` (particles held), `pinched` (held
     between two fingertips), `released` and `max_stretch`.
@@ -102,7 +102,11 @@ DOC = """
     observations: two fingertip pairs pinch the moving edge near its corners, the wrist carries
     them round the fold line, places them, the pairs open) succeeds in 99 of 100 seeded
     episodes with paper-9 (seeds 1000 to 1099; mean final normalised performance 0.83, 76
-    steps on average), 95 with paper-12 and 88 with paper-5.
+    steps on average), 95 with paper-12 and 88 with paper-5. With `folds=2` it folds a second
+    time, its gait turned a quarter turn on the doubled strip (the moving edge from the
+    crease end (0,0.5) to the corner (0,1)): 22 of 100 episodes reach the success threshold,
+    mean final normalised performance 0.73 (a first fold alone scores about 0.35 on that
+    level), 151 steps on average.
 
     ## Version History
     - v0: first version.
