@@ -60,6 +60,47 @@ def settings(cfg: dict) -> dict:
     return out
 
 
+def _is_int(v, lo) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= lo
+
+
+def _is_num(v, lo, hi=float("inf"), open_lo=False) -> bool:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and v == v and abs(v) != float("inf")
+    return ok and (v > lo if open_lo else v >= lo) and v <= hi
+
+
+# key -> (check, what it must be), for every aid's keys.
+_VALUES = {
+    "enabled": (lambda v: isinstance(v, bool), "true or false"),
+    "value": (lambda v: isinstance(v, bool), "true or false"),
+    "dataset": (lambda v: v is None or isinstance(v, str), "a Minari dataset id or null"),
+    "episodes": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "seed": (lambda v: _is_int(v, 0), "an integer >= 0"),
+    "noise": (lambda v: _is_num(v, 0), "a number >= 0"),
+    "epochs": (lambda v: _is_int(v, 0), "an integer >= 0"),
+    "batch_size": (lambda v: _is_int(v, 1), "an integer >= 1"),
+    "steps": (lambda v: _is_int(v, 0), "an integer >= 0"),
+    "learning_rate": (lambda v: _is_num(v, 0, open_lo=True), "a number > 0"),
+    "log_std": (lambda v: v is None or _is_num(v, -20, 5), "null or a number in [-20, 5]"),
+    "coef": (lambda v: _is_num(v, 0), "a number >= 0"),
+    "anneal_timesteps": (lambda v: _is_num(v, 0, open_lo=True), "a number > 0"),
+    "fraction": (lambda v: _is_num(v, 0, 1), "a number in [0, 1]"),
+    "points": (lambda v: isinstance(v, list) and len(v) > 0 and all(_is_num(p, 0, 1) for p in v), "a non-empty list of numbers in [0, 1]"),
+}
+
+
+def check(cfg: dict) -> dict:
+    """`settings(cfg)`, with every value checked too: a ConfigError names each bad field."""
+    from .errors import ConfigError
+
+    a = settings(cfg)
+    given = cfg.get("aids") or {}
+    problems = [f"aids.{k}.{kk}: expected {_VALUES[kk][1]}, got {vv!r}" for k, v in given.items() for kk, vv in v.items() if kk in _VALUES and not _VALUES[kk][0](vv)]
+    if problems:
+        raise ConfigError("; ".join(problems))
+    return a
+
+
 def any_enabled(a: dict) -> bool:
     return any(a[k]["enabled"] for k in ("bc", "bc_during", "curriculum"))
 

@@ -39,6 +39,8 @@ import yaml
 
 from .errors import ArgumentError, ConfigError
 from .train import set_dotted
+from .train_config import check as check_train_config
+from .train_config import parse_yaml
 
 SUITE_KEYS = {"name", "description", "seeds", "random_actions", "tasks"}
 TASK_KEYS = {"task", "name", "env_id", "config", "timesteps", "set", "seeds", "random_actions", "action_spaces"}
@@ -125,13 +127,15 @@ def load_suite(path: str) -> dict:
     """The suite at `path`, validated (every problem reported at once, with its field)."""
     path = find_suite(path)
     with open(path) as f:
-        suite = yaml.safe_load(f)
+        suite = parse_yaml(f.read(), path)
     problems: list[str] = []
     if not _check_keys("suite", suite, SUITE_KEYS, problems):
         raise ConfigError(f"{path}: " + "; ".join(problems))
     for k in ("name", "seeds", "tasks"):
         if k not in suite:
             problems.append(f"suite.{k}: missing")
+    if "name" in suite and not isinstance(suite["name"], str):
+        problems.append(f"suite.name: expected a string, got {suite['name']!r}")
     seeds = suite.get("seeds", [])
     if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
         problems.append(f"suite.seeds: expected a non-empty list of integers, got {seeds!r}")
@@ -148,6 +152,9 @@ def load_suite(path: str) -> dict:
         for k in ("task", "timesteps", "action_spaces"):
             if k not in t:
                 problems.append(f"{w}.{k}: missing")
+        if "task" in t and not isinstance(t["task"], str):
+            problems.append(f"{w}.task: expected a task name, got {t['task']!r}")
+            continue
         _fill_from_registry(t)
         if t.get("task") in names:
             problems.append(f"{w}.task: {t.get('task')!r} listed twice")
@@ -171,6 +178,14 @@ def load_suite(path: str) -> dict:
                 continue
             if "hand" not in s:
                 problems.append(f"{ws}.hand: missing")
+            bad = [k for k in ("name", "hand", "control", "group") if k in s and not isinstance(s[k], str)]
+            for k in bad:
+                problems.append(f"{ws}.{k}: expected a name, got {s[k]!r}")
+            for k in ("env", "set"):
+                if k in s and not isinstance(s[k], dict):
+                    problems.append(f"{ws}.{k}: expected a mapping, got {s[k]!r}")
+            if bad:
+                continue
             n = space_name(s)
             if n in seen:
                 problems.append(f"{ws}: action space {n!r} listed twice")
@@ -279,7 +294,10 @@ def plan(suite: dict, out: str, tasks=None, spaces=None) -> Plan:
             name = space_name(space)
             if spaces and name not in spaces:
                 continue
-            p.cells.append((entry, space, run_config(entry, space, seeds[0], suite["_path"])))
+            first = run_config(entry, space, seeds[0], suite["_path"])
+            # A bad override (`set:`) fails here, before any run, naming the cell.
+            check_train_config(first, f"suite {suite['name']!r}, task {entry['task']!r}, action space {name!r}")
+            p.cells.append((entry, space, first))
             for k, seed in enumerate(seeds):
                 cfg = run_config(entry, space, seed, suite["_path"])
                 d = os.path.join(out, "runs", entry["task"], slug(name), f"s{seed}")

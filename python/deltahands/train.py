@@ -20,8 +20,8 @@ from importlib import resources
 import numpy as np
 import yaml
 
-from . import tasks
-from .errors import ArgumentError
+from . import tasks, train_config
+from .errors import ArgumentError, ConfigError
 
 def load_config(path: str | None = None, overrides: dict | None = None, task: str = "cube") -> dict:
     """A config from `path`, or the shipped config of `task` (a name in
@@ -33,18 +33,27 @@ def load_config(path: str | None = None, overrides: dict | None = None, task: st
             raise ArgumentError(f"argument `config`: no such file {path!r}")
         with open(path) as f:
             text = f.read()
-    cfg = yaml.safe_load(text)
+    where = path or f"the shipped {task} config"
+    if overrides:
+        where += f" with overrides {', '.join(overrides)}"
+    cfg = train_config.parse_yaml(text, where)
+    if not isinstance(cfg, dict):
+        train_config.check(cfg, where)
     for key, value in (overrides or {}).items():
         set_dotted(cfg, key, value)
-    return cfg
+    return train_config.check(cfg, where)
 
 
 def set_dotted(cfg: dict, key: str, value) -> None:
     """Set `cfg[a][b][c] = value` for `key` "a.b.c", making the mappings on the way."""
     node = cfg
     parts = key.split(".")
-    for p in parts[:-1]:
+    if not all(parts):
+        raise ConfigError(f"override {key!r}: expected dotted keys like ppo.n_steps")
+    for i, p in enumerate(parts[:-1]):
         node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"override {key!r}: {'.'.join(parts[: i + 1])} is {node!r}, not a mapping")
     node[parts[-1]] = value
 
 
@@ -158,6 +167,7 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, 
     from . import aids
 
     say = log or (lambda m: None)
+    train_config.check(cfg)
     torch.set_num_threads(1)
     os.makedirs(run_dir, exist_ok=True)
     ckpt_dir = os.path.join(run_dir, "checkpoint")

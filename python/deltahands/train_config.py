@@ -1,0 +1,165 @@
+"""The training config's schema: reading a YAML file and checking every field, so that a
+typo or a bad value is a ``ConfigError`` naming its dotted field (``ppo.n_steps: ...``)
+before anything runs, and a YAML syntax error names its line and column.
+
+The sections (``deltahands/configs/*.yaml`` are complete examples):
+
+- ``env_id``: a registered DeltaHands id (or a task's short name, ``cube``);
+- ``env``: the env's own arguments, checked by the env when it is made;
+- ``num_envs``: an integer >= 1; ``total_timesteps``, ``seed``: integers >= 0 (0 steps: only
+  the aids' pretraining, then the evaluation);
+- ``normalize``: VecNormalize's ``obs``, ``reward`` (booleans), ``clip_obs`` (> 0);
+- ``ppo``: keyword arguments of stable-baselines3's ``PPO`` (its signature lists the names);
+  the common ones are range-checked;
+- ``eval``: ``every_timesteps``, ``episodes_during``, ``episodes_final`` (>= 1), ``seed``;
+- ``checkpoint``: ``every_timesteps`` (>= 1, default 200000);
+- ``aids``: the training aids (``deltahands.aids.DEFAULTS`` lists their keys);
+- ``rllib``: extra RLlib ``PPOConfig`` sections (``deltahands.rllib``).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import yaml
+
+from . import tasks
+from .errors import ConfigError
+
+TOP = ("env_id", "env", "num_envs", "total_timesteps", "seed", "normalize", "ppo", "eval", "checkpoint", "aids", "rllib")
+REQUIRED = ("env_id", "env", "num_envs", "total_timesteps", "seed", "ppo", "eval")
+NORMALIZE = ("obs", "reward", "clip_obs")
+EVAL = ("every_timesteps", "episodes_during", "episodes_final", "seed")
+CHECKPOINT = ("every_timesteps",)
+
+
+def parse_yaml(text: str, where: str):
+    """YAML text as Python objects; a syntax error is a ConfigError with line and column."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        raise ConfigError(f"{where}: invalid YAML at {at}{e.problem or e.context}") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{where}: invalid YAML: {e}") from None
+
+
+def _int(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def _num(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and v == v and abs(v) != float("inf")
+
+
+def _ppo_arguments() -> tuple[str, ...] | None:
+    """SB3 PPO's keyword arguments, or None without stable-baselines3 (the RLlib backend
+    maps the common ones itself)."""
+    import inspect
+
+    try:
+        from stable_baselines3 import PPO
+    except ImportError:
+        return None
+
+    # `policy`, `env`, `seed` and `device` are the trainer's own.
+    skip = {"self", "policy", "env", "seed", "device", "_init_setup_model"}
+    return tuple(p for p in inspect.signature(PPO.__init__).parameters if p not in skip)
+
+
+# name -> (check, what it must be)
+PPO_RANGES = {
+    "n_steps": (lambda v: _int(v) and v >= 1, "an integer >= 1"),
+    "batch_size": (lambda v: _int(v) and v >= 1, "an integer >= 1"),
+    "n_epochs": (lambda v: _int(v) and v >= 1, "an integer >= 1"),
+    "learning_rate": (lambda v: _num(v) and v > 0, "a number > 0"),
+    "gamma": (lambda v: _num(v) and 0 < v <= 1, "a number in (0, 1]"),
+    "gae_lambda": (lambda v: _num(v) and 0 <= v <= 1, "a number in [0, 1]"),
+    "clip_range": (lambda v: _num(v) and v > 0, "a number > 0"),
+    "ent_coef": (lambda v: _num(v) and v >= 0, "a number >= 0"),
+    "vf_coef": (lambda v: _num(v) and v >= 0, "a number >= 0"),
+    "max_grad_norm": (lambda v: _num(v) and v > 0, "a number > 0"),
+    "policy_kwargs": (lambda v: isinstance(v, dict), "a mapping"),
+}
+
+
+def _section(cfg: dict, name: str, keys, problems: list[str]) -> dict:
+    v = cfg.get(name)
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        problems.append(f"{name}: expected a mapping, got {v!r}")
+        return {}
+    for k in v:
+        if k not in keys:
+            problems.append(f"{name}.{k}: unknown key; allowed: {', '.join(keys)}")
+    return v
+
+
+def check(cfg, where: str = "config") -> dict:
+    """Raise ConfigError listing every problem of a training config (each naming its dotted
+    field); return the config unchanged when it has none."""
+    from . import aids
+
+    if not isinstance(cfg, dict):
+        raise ConfigError(f"{where}: expected a mapping of {', '.join(TOP)}, got {cfg!r}")
+    problems: list[str] = []
+    for k in cfg:
+        if k not in TOP:
+            problems.append(f"{k}: unknown key; allowed: {', '.join(TOP)}")
+    for k in REQUIRED:
+        if k not in cfg:
+            problems.append(f"{k}: missing")
+    if "env_id" in cfg:
+        if not isinstance(cfg["env_id"], str):
+            problems.append(f"env_id: expected a registered id, got {cfg['env_id']!r}; allowed: {', '.join(e.id for e in tasks.entries())}")
+        else:
+            try:
+                tasks.get(cfg["env_id"])
+            except ConfigError as e:  # UnknownNameError, listing the ids
+                problems.append(f"env_id: {e}")
+    if "env" in cfg:
+        if not isinstance(cfg["env"], dict):
+            problems.append(f"env: expected a mapping of env arguments, got {cfg['env']!r}")
+        else:
+            # The trainer names runs by them; the env checks their values when it is made.
+            for k in ("hand", "control"):
+                if not isinstance(cfg["env"].get(k), str):
+                    problems.append(f"env.{k}: expected a name, got {cfg['env'].get(k)!r}")
+    # total_timesteps 0: no PPO update, only what the aids train first (BC), then the evaluation.
+    for k, lo in (("num_envs", 1), ("total_timesteps", 0), ("seed", 0)):
+        if k in cfg and not (_int(cfg[k]) and cfg[k] >= lo):
+            problems.append(f"{k}: expected an integer >= {lo}, got {cfg[k]!r}")
+    n = _section(cfg, "normalize", NORMALIZE, problems)
+    for k in ("obs", "reward"):
+        if k in n and not isinstance(n[k], bool):
+            problems.append(f"normalize.{k}: expected true or false, got {n[k]!r}")
+    if "clip_obs" in n and not (_num(n["clip_obs"]) and n["clip_obs"] > 0):
+        problems.append(f"normalize.clip_obs: expected a number > 0, got {n['clip_obs']!r}")
+    names = _ppo_arguments()
+    ppo = _section(cfg, "ppo", names if names is not None else tuple(cfg["ppo"] if isinstance(cfg.get("ppo"), dict) else ()), problems)
+    for k, v in ppo.items():
+        if k in PPO_RANGES and not PPO_RANGES[k][0](v):
+            problems.append(f"ppo.{k}: expected {PPO_RANGES[k][1]}, got {v!r}")
+    ev = _section(cfg, "eval", EVAL, problems)
+    for k in EVAL:
+        lo = 0 if k == "seed" else 1
+        if k in ev and not (_int(ev[k]) and ev[k] >= lo):
+            problems.append(f"eval.{k}: expected an integer >= {lo}, got {ev[k]!r}")
+    for k in EVAL[:3]:
+        if "eval" in cfg and isinstance(cfg["eval"], dict) and k not in ev:
+            problems.append(f"eval.{k}: missing")
+    ck = _section(cfg, "checkpoint", CHECKPOINT, problems)
+    if "every_timesteps" in ck and not (_int(ck["every_timesteps"]) and ck["every_timesteps"] >= 1):
+        problems.append(f"checkpoint.every_timesteps: expected an integer >= 1, got {ck['every_timesteps']!r}")
+    if "rllib" in cfg and cfg["rllib"] is not None and not isinstance(cfg["rllib"], dict):
+        problems.append(f"rllib: expected a mapping of PPOConfig sections, got {cfg['rllib']!r}")
+    if "aids" in cfg:
+        try:
+            aids.check(cfg)
+        except ConfigError as e:
+            problems.append(str(e))
+    if problems:
+        raise ConfigError(f"{where}: " + "; ".join(problems))
+    return cfg
