@@ -162,6 +162,32 @@ def test_a_rust_panic_is_an_internal_error_and_the_env_refuses_more_calls(env_id
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
+def test_a_failed_reset_changes_nothing_and_step_still_needs_a_reset(env_id):
+    env = gym.make(env_id, control="fingertips", disable_env_checker=True)
+    # Gymnasium's OrderEnforcing counts a reset that raised as done; the env does not.
+    with pytest.raises(dh.ArgumentError, match="state"):
+        env.reset(seed=0, options={"state": b"garbage"})
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(env.action_space.sample())
+    env.reset(seed=0)
+    before = env.unwrapped.get_state()
+    with pytest.raises(dh.ArgumentError, match="seed"):
+        env.reset(seed=2**64)
+    with pytest.raises(dh.ArgumentError, match="state"):
+        env.reset(seed=5, options={"state": b"garbage"})
+    assert env.unwrapped.get_state() == before
+    # The batch itself steps a never-reset world without panicking.
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", control="fingertips")
+    obs = vec.unwrapped._batch.step(np.zeros((2, vec.unwrapped._batch.act_dim), np.float32))[0]
+    assert np.isfinite(obs).all()
+    vec.reset(seed=0)
+    states = [vec.unwrapped.get_state(i) for i in range(2)]
+    with pytest.raises(dh.ArgumentError, match="state"):
+        vec.reset(seed=3, options={"state": [states[0], b"garbage"]})
+    assert [vec.unwrapped.get_state(i) for i in range(2)] == states
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
 def test_physics_error_truncates_one_episode(env_id):
     env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
     env.reset(seed=0)

@@ -13,7 +13,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import _native
 from ..errors import ArgumentError, ClosedEnvironmentError
-from ._common import as_actions, check_num_envs, check_num_threads, check_render_mode, reject_unknown, resolve_hand
+from ._common import as_actions, check_num_envs, check_num_threads, check_render_mode, check_seed, reject_unknown, resolve_hand
 
 COMMON = ("num_threads", "render_mode")
 #: The single env's own time limit when none is given: none. Through `gymnasium.make` the
@@ -28,6 +28,9 @@ class _Renders:
 
     _renderer = None
     _closed = False
+    # Whether a reset (or the single env's set_state) has succeeded; True for envs
+    # unpickled from before the flag existed.
+    _started = True
 
     def _frame(self, i: int) -> np.ndarray:
         if self._renderer is None:
@@ -173,6 +176,7 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self._batch.act_dim,), np.float32)
         self._pending = None
         self._seeded = False
+        self._started = False  # a reset or set_state has succeeded
 
     def _follow_time_limit(self, b):
         """Under gymnasium.make the episode's limit is the spec's (the TimeLimit wrapper's):
@@ -185,23 +189,26 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
 
     def reset(self, *, seed=None, options=None):
         b = self._open()
-        super().reset(seed=seed)
-        self._follow_time_limit(b)
+        seed = check_seed(seed)
         state = (options or {}).get("state")
-        # The batch resets an ended episode in the step that ends it (same-step
-        # autoreset); an unseeded reset right after returns that episode's first
-        # observation instead of drawing another one.
-        pending, self._pending = self._pending, None
         if state is not None:
-            if seed is not None:
-                b.reset(seed)
+            # The state has the env's generator: the seed only seeds `np_random`. A bad
+            # state raises before anything changes.
             obs = self.set_state(state)
+            super().reset(seed=seed)
             from .state import calling_time_limit
 
             tl = calling_time_limit(self)
             if tl is not None:
                 tl._elapsed_steps = b.elapsed_steps(0)
             return obs, {}
+        super().reset(seed=seed)
+        self._follow_time_limit(b)
+        # The batch resets an ended episode in the step that ends it (same-step
+        # autoreset); an unseeded reset right after returns that episode's first
+        # observation instead of drawing another one.
+        pending, self._pending = self._pending, None
+        self._started = True
         if seed is None and pending is not None:
             return pending, {}
         if seed is None and not self._seeded:
@@ -212,6 +219,8 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
 
     def step(self, action):
         b = self._open()
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before step() (no reset of this env has succeeded yet)")
         a = as_actions(action, self.action_space.shape)[None, :]
         obs, rew, term, trunc, final_obs, info, final_info, _ = b.step(a)
         done = bool(term[0] or trunc[0])
@@ -233,9 +242,10 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         taken in its episode count toward the time limit."""
         b = self._open()
         self._follow_time_limit(b)
+        obs = b.set_state(0, _as_state(state))
         self._pending = None
-        self._seeded = True
-        return b.set_state(0, _as_state(state))
+        self._seeded = self._started = True
+        return obs
 
     @property
     def elapsed_steps(self) -> int:
@@ -300,6 +310,7 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self._seeded = False
+        self._started = False  # a reset has succeeded
         self._ended = np.zeros(self.num_envs, bool)
 
     def reset(self, *, seed=None, options=None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -309,6 +320,7 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         b = self._open()
         if isinstance(seed, (list, tuple)):
             raise ArgumentError("argument `seed`: pass one integer; env i is seeded seed + i")
+        seed = check_seed(seed)
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         states = options.pop("state", None)
@@ -319,6 +331,17 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
                 raise ArgumentError("argument `options['reset_mask']`: at least one value must be True")
         if states is not None and (isinstance(states, (bytes, bytearray)) or len(states) != self.num_envs):
             raise ArgumentError(f"argument `options['state']`: expected a sequence of {self.num_envs} states (bytes or None)")
+        if states is not None:
+            # A bad state raises before anything changes: every state is tried on its
+            # env first, and the envs are put back if one fails.
+            before = [b.get_state(i) for i in range(self.num_envs)]
+            try:
+                for i, s in enumerate(states):
+                    if s is not None:
+                        b.set_state(i, _as_state(s))
+            finally:
+                for i in range(self.num_envs):
+                    b.set_state(i, before[i])
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
@@ -328,10 +351,13 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         for i, s in enumerate(states or ()):
             if s is not None:
                 obs[i] = self.set_state(i, s)
+        self._started = True
         return obs, {}
 
     def step(self, actions):
         b = self._open()
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before step() (no reset of these envs has succeeded yet)")
         if self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
             raise gym.error.ResetNeeded(
                 f"envs {np.flatnonzero(self._ended).tolist()} ended their episodes: with autoreset_mode DISABLED reset them first (reset(options={{'reset_mask': mask}}))"

@@ -32,6 +32,15 @@ def check_num_threads(num_threads, num_envs: int) -> int:
     return int(num_threads)
 
 
+def check_seed(seed):
+    """A reset seed: None or an integer in [0, 2**64) (the worlds' generators are 64-bit)."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise ArgumentError(f"argument `seed`: expected None or an integer in [0, 2**64), got {seed!r}")
+    return int(seed)
+
+
 def check_render_mode(render_mode, allowed=(None, "rgb_array")):
     if render_mode not in allowed:
         raise ArgumentError(f"argument `render_mode`: allowed {allowed}, got {render_mode!r}")

@@ -77,6 +77,10 @@ impl<T: Task> TaskEnv<T> {
         )?;
         let (world, task) = T::build(&cfg)?;
         let base = world.snapshot();
+        // Started on the built world, so that a step before any reset (which the Python
+        // envs refuse, but the batch allows) steps a consistent driver instead of panicking.
+        let mut driver = driver;
+        driver.start(&world);
         Ok(Self {
             limit: time_limit::<T>(&cfg),
             physics_steps: cfg.common.physics_steps(),
