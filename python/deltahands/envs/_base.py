@@ -220,7 +220,7 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
     def step(self, action):
         b = self._open()
         if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step() (no reset of this env has succeeded yet)")
+            raise gym.error.ResetNeeded("call reset() before step() (neither a reset nor a set_state of this env has succeeded yet)")
         a = as_actions(action, self.action_space.shape)[None, :]
         obs, rew, term, trunc, final_obs, info, final_info, _ = b.step(a)
         done = bool(term[0] or trunc[0])
@@ -310,7 +310,7 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self._seeded = False
-        self._started = False  # a reset has succeeded
+        self._started = False  # a reset or a set_state has succeeded
         self._ended = np.zeros(self.num_envs, bool)
 
     def reset(self, *, seed=None, options=None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -357,7 +357,7 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
     def step(self, actions):
         b = self._open()
         if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step() (no reset of these envs has succeeded yet)")
+            raise gym.error.ResetNeeded("call reset() before step() (neither a reset nor a set_state of these envs has succeeded yet)")
         if self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
             raise gym.error.ResetNeeded(
                 f"envs {np.flatnonzero(self._ended).tolist()} ended their episodes: with autoreset_mode DISABLED reset them first (reset(options={{'reset_mask': mask}}))"
@@ -396,6 +396,8 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         i = _index(i, self.num_envs)
         obs = self._open().set_state(i, _as_state(state))
         self._ended[i] = False
+        # A restored state is as good as a reset (training resumes this way, env by env).
+        self._started = True
         return obs
 
     def elapsed_steps(self, i: int) -> int:
