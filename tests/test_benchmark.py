@@ -84,6 +84,10 @@ def test_smoke_suite_report_has_every_cell_and_finite_numbers(smoke):
         wrist = 3 if r["task"] == "ClothFold" else 0  # the cloth's wrist moves in x, y, z
         assert int(r["action_dim"]) == hand_dims + wrist
 
+    # Each cell names its aids, seeds and commit: the cloth's shipped aids, the others none.
+    assert "- ClothFold, paper-5: seeds [0, 1]; aids: BC on 4 scripted demos (DART noise 0.05, 2 epochs); a BC term during PPO" in md, md
+    assert "- CubeReposition, paper-12: seeds [0, 1]; aids: none; commit `" in md, md
+
     for name in ["aggregates.png", "curves_CubeReposition.png", "curves_CapTwist.png", "curves_ClothFold.png"]:
         with open(os.path.join(out, "report", name), "rb") as f:
             assert f.read(8) == b"\x89PNG\r\n\x1a\n", name

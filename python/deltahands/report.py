@@ -101,6 +101,22 @@ def _merge(t, s):
     return u, np.bincount(inv, weights=s) / np.bincount(inv)
 
 
+def aids_text(cfg: dict) -> str:
+    """The training aids a run's config turned on, in words (`none` when none was)."""
+    a = cfg.get("aids") or {}
+    on = []
+    d = a.get("demos") or {}
+    if (a.get("bc") or {}).get("enabled"):
+        on.append(f"BC on {d.get('episodes', 200)} scripted demos (DART noise {d.get('noise', 0.0)}, {a['bc'].get('epochs', 30)} epochs)")
+    if (a.get("bc_during") or {}).get("enabled"):
+        b = a["bc_during"]
+        on.append(f"a BC term during PPO (coefficient {b.get('coef', 1.0)}, annealed to 0 at {b.get('anneal_timesteps', 1_000_000):,} env steps)")
+    if (a.get("curriculum") or {}).get("enabled"):
+        c = a["curriculum"]
+        on.append(f"{100 * c.get('fraction', 0.3):.0f}% of episodes started from demo states (annealed to 0 at {c.get('anneal_timesteps', 1_000_000):,})")
+    return "; ".join(on) if on else "none"
+
+
 def run_metrics(run_dir: str) -> dict:
     """The metrics of one finished run (see the module docstring), with its curve."""
     cols, rows = read_curve(os.path.join(run_dir, "eval.csv"))
@@ -110,6 +126,12 @@ def run_metrics(run_dir: str) -> dict:
     if os.path.isfile(os.path.join(run_dir, "meta.json")):
         with open(os.path.join(run_dir, "meta.json")) as f:
             meta = json.load(f)
+    cfg = {}
+    if os.path.isfile(os.path.join(run_dir, "config.yaml")):
+        import yaml
+
+        with open(os.path.join(run_dir, "config.yaml")) as f:
+            cfg = yaml.safe_load(f) or {}
     ti, si = cols.index("timesteps"), cols.index("success_rate")
     key = next((c for c in cols if c not in ("timesteps", "success_rate", "wall_time")), None)
     t, s = rows[:, ti], rows[:, si]
@@ -117,6 +139,7 @@ def run_metrics(run_dir: str) -> dict:
     return {
         "run_dir": run_dir,
         "meta": meta,
+        "aids": aids_text(cfg),
         "summary": summary,
         "curve_t": t,
         "curve_success": s,
@@ -359,6 +382,14 @@ def markdown(data: dict, stats: list[dict]) -> str:
         state = ra.get("state") or ra.get("reason") or "not measured"
         detail = f" ({ra['samples']} sequences of {ra['sequence']} actions, each held {ra['hold_steps']} env steps)" if ra.get("available") else ""
         lines.append(f"- {entry['name']}: {entry['timesteps']:,} env steps per run, seeds {entry.get('seeds', suite['seeds'])}; useful state: {state}{detail}.")
+    lines += ["", "Training aids and code of each cell (from each run's `config.yaml` and `meta.json`):", ""]
+    for c in data["cells"]:
+        if not c["runs"]:
+            continue
+        aids = sorted({r.get("aids", "none") for r in c["runs"]})
+        seeds = sorted(r["meta"].get("seed") for r in c["runs"] if r["meta"].get("seed") is not None)
+        cm = sorted({((r["meta"].get("git") or {}).get("commit") or "unknown")[:7] + ("+" if (r["meta"].get("git") or {}).get("dirty") else "") for r in c["runs"]})
+        lines.append(f"- {c['task_name']}, {c['space']}: seeds {seeds}; aids: {' / '.join(aids)}; commit {', '.join(f'`{x}`' for x in cm)} (`+`: uncommitted changes).")
     lines += ["", "## Provenance", ""]
     runs = [r for c in data["cells"] for r in c["runs"]]
     commits = sorted({(r["meta"].get("git") or {}).get("commit", "unknown") + (" (uncommitted changes)" if (r["meta"].get("git") or {}).get("dirty") else "") for r in runs})
