@@ -11,56 +11,97 @@ def delta_ik(p: ArrayLike, base_radius: float, ee_radius: float, link_length: fl
 def delta_jacobian(a: ArrayLike, base_radius: float, ee_radius: float, link_length: float, stroke: float = ...) -> NDArray[np.float64]: ...
 
 class HandSpec:
+    """A DeltaHand: 1 to 6 soft Delta fingers on a palm, their geometry, fingertips, mount and
+    the coupling of actuators to legs (shared actuators are hardware synergies). Build one
+    with `HandSpec.preset(name)` or `HandSpec.from_toml(...)`; it is immutable and validated
+    (a bad spec raises `ConfigError` naming each field)."""
     @staticmethod
-    def preset(name: str) -> HandSpec: ...
+    def preset(name: str) -> HandSpec:
+        """A preset by name; `HandSpec.presets()` lists them."""
     @staticmethod
-    def presets() -> list[str]: ...
+    def presets() -> list[str]:
+        """The preset names (`paper-12`, `paper-9`, `paper-5`, ...)."""
     @staticmethod
-    def from_toml(source: str | PathLike[str]) -> HandSpec: ...
-    def to_toml(self) -> str: ...
-    def to_mjcf(self, base: str = ...) -> str: ...
-    def to_urdf(self, base: str = ...) -> str: ...
-    def urdf_loops(self, base: str = ...) -> str: ...
+    def from_toml(source: str | PathLike[str]) -> HandSpec:
+        """From TOML text or from the path of a TOML file (str or os.PathLike)."""
+    def to_toml(self) -> str:
+        """The spec as TOML text (`HandSpec.from_toml` reads it back)."""
+    def to_mjcf(self, base: str = ...) -> str:
+        """The hand as MJCF text; `base` is "fixed" (welded at the mount pose) or "free"."""
+    def to_urdf(self, base: str = ...) -> str:
+        """The hand as URDF text (the kinematic tree); `urdf_loops` gives its sidecar."""
+    def urdf_loops(self, base: str = ...) -> str:
+        """The JSON sidecar of `to_urdf(base)`: loop closures, couplings, mount, tips."""
     @property
-    def name(self) -> str: ...
+    def name(self) -> str:
+        """The spec's name."""
     @property
-    def num_fingers(self) -> int: ...
+    def num_fingers(self) -> int:
+        """Fingers, N (1 to 6)."""
     @property
-    def num_actuators(self) -> int: ...
+    def num_actuators(self) -> int:
+        """Actuators, m (each finger has 3 legs; shared actuators drive several legs)."""
     @property
-    def coupling(self) -> NDArray[np.float64]: ...
+    def coupling(self) -> NDArray[np.float64]:
+        """`C`, (3N, m): leg `3k + i` of finger k is driven by the actuator with a 1."""
     @property
-    def projection(self) -> NDArray[np.float64]: ...
+    def projection(self) -> NDArray[np.float64]:
+        """`P = (C^T C)^-1 C^T`, (m, 3N)."""
     @property
-    def actuator_stroke(self) -> NDArray[np.float64]: ...
+    def actuator_stroke(self) -> NDArray[np.float64]:
+        """Upper travel of each actuator, (m,), m."""
     @property
-    def tip(self) -> dict[str, Any]: ...
+    def tip(self) -> dict[str, Any]:
+        """Fingertip sphere radius (m) and offset from the platform in the finger frame."""
     @property
-    def mount(self) -> dict[str, list[float]]: ...
+    def mount(self) -> dict[str, list[float]]:
+        """Where the hand is mounted: `position` (m) and `rpy` (rad) of the hand frame in the world."""
     @property
-    def topology(self) -> list[tuple[int, int, int]]: ...
+    def topology(self) -> list[tuple[int, int, int]]:
+        """Actuator index of each leg, (N, 3)."""
     @property
-    def finger_angles(self) -> list[float]: ...
-    def finger_frames(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
-    def geometry(self, finger: int) -> dict[str, float]: ...
-    def fk(self, actuators: ArrayLike, with_tip: bool = ...) -> NDArray[np.float64]: ...
-    def ik(self, tips: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.bool_]]: ...
-    def workspace(self, resolution: int = ...) -> dict[str, NDArray[np.float64]]: ...
+    def finger_angles(self) -> list[float]:
+        """Finger base angles around the palm, (N,), rad."""
+    def finger_frames(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Finger base centres (N, 3) and rotations (N, 3, 3) of the finger frames in the
+        hand frame."""
+    def geometry(self, finger: int) -> dict[str, float]:
+        """Geometry of finger k as a dict of lengths (m)."""
+    def fk(self, actuators: ArrayLike, with_tip: bool = ...) -> NDArray[np.float64]:
+        """Hand FK: actuators (..., m) in m -> platform centres (..., N, 3) in the hand
+        frame; `with_tip=True` returns the contact-tip centres instead."""
+    def ik(self, tips: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Hand IK: platform targets (..., N, 3) in the hand frame -> actuators (..., m),
+        clamped to the stroke, and per-finger reachability (..., N)."""
+    def workspace(self, resolution: int = ...) -> dict[str, NDArray[np.float64]]:
+        """Sampled fingertip workspace: a dict with `points` (N, r^3, 3), `finger_min`,
+        `finger_max` (N, 3), `hand_min`, `hand_max` (3,) and `direction_extents` (N,)
+        (the whole hand's extent along each finger's layout direction), all in m."""
 
 class Synergy:
+    """A software synergy: a low-dimensional latent `z` in [-1, 1]^k mapped to fingertip
+    targets and, through hand IK and the projection `P`, to actuator commands. Named ones
+    (`Synergy.names()`: `circle`, `square`, ...) or linear (`Synergy.linear`)."""
     def __init__(self, name: str, hand: HandSpec) -> None: ...
     @staticmethod
-    def names() -> list[str]: ...
+    def names() -> list[str]:
+        """The named synergies."""
     @staticmethod
-    def linear(hand: HandSpec, s: ArrayLike, offset: ArrayLike) -> Synergy: ...
+    def linear(hand: HandSpec, s: ArrayLike, offset: ArrayLike) -> Synergy:
+        """A linear synergy `targets = offset + S z` with S of shape (3N, k) in m."""
     @property
-    def name(self) -> str: ...
+    def name(self) -> str:
+        """The synergy's name (`linear` for `Synergy.linear`)."""
     @property
-    def latent_dim(self) -> int: ...
+    def latent_dim(self) -> int:
+        """Latent dimensions, k."""
     @property
-    def dims(self) -> list[tuple[str, float, float, str]]: ...
-    def targets(self, z: ArrayLike) -> NDArray[np.float64]: ...
-    def actuators(self, z: ArrayLike) -> NDArray[np.float64]: ...
+    def dims(self) -> list[tuple[str, float, float, str]]:
+        """Each latent dimension as `(name, low, high, unit)`: -1 maps to low, +1 to high."""
+    def targets(self, z: ArrayLike) -> NDArray[np.float64]:
+        """Latent (..., k) in [-1, 1] -> platform targets (..., N, 3), hand frame, m."""
+    def actuators(self, z: ArrayLike) -> NDArray[np.float64]:
+        """Latent (..., k) -> actuators (..., m) through hand IK and the projection."""
 
 # The paper's characterisation experiments on one finger (deltahands.characterize).
 def force_profile(base_radius: float, ee_radius: float, link_length: float, stroke: float, grid: int = ...) -> dict[str, Any]: ...

@@ -9,6 +9,10 @@ use pyo3::types::{PyDict, PyTuple};
 use crate::arrays::{batch, out};
 use crate::errors::{argument, IntoPyResult};
 
+/// A DeltaHand: 1 to 6 soft Delta fingers on a palm, their geometry, fingertips, mount and
+/// the coupling of actuators to legs (shared actuators are hardware synergies). Build one
+/// with `HandSpec.preset(name)` or `HandSpec.from_toml(...)`; it is immutable and validated
+/// (a bad spec raises `ConfigError` naming each field).
 #[pyclass(module = "deltahands._native", name = "HandSpec", frozen)]
 #[derive(Clone)]
 pub struct PyHandSpec {
@@ -39,6 +43,7 @@ impl PyHandSpec {
         })
     }
 
+    /// The preset names (`paper-12`, `paper-9`, `paper-5`, ...).
     #[staticmethod]
     fn presets() -> Vec<&'static str> {
         PRESETS.to_vec()
@@ -73,6 +78,7 @@ impl PyHandSpec {
         })
     }
 
+    /// The spec as TOML text (`HandSpec.from_toml` reads it back).
     fn to_toml(&self) -> String {
         self.hand.spec().to_toml()
     }
@@ -95,14 +101,17 @@ impl PyHandSpec {
         Ok(self.hand.to_urdf(Base::from_name(base).py()?).loops_json)
     }
 
+    /// The spec's name.
     #[getter]
     fn name(&self) -> String {
         self.hand.spec().name.clone()
     }
+    /// Fingers, N (1 to 6).
     #[getter]
     fn num_fingers(&self) -> usize {
         self.hand.num_fingers()
     }
+    /// Actuators, m (each finger has 3 legs; shared actuators drive several legs).
     #[getter]
     fn num_actuators(&self) -> usize {
         self.hand.num_actuators()
@@ -173,6 +182,7 @@ impl PyHandSpec {
         d.set_item("offset", t.offset.to_vec())?;
         Ok(d)
     }
+    /// Where the hand is mounted: `position` (m) and `rpy` (rad) of the hand frame in the world.
     #[getter]
     fn mount<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = self.hand.spec().mount;
@@ -340,6 +350,9 @@ fn read(path: &str) -> PyResult<String> {
     })
 }
 
+/// A software synergy: a low-dimensional latent `z` in [-1, 1]^k mapped to fingertip
+/// targets and, through hand IK and the projection `P`, to actuator commands. Named ones
+/// (`Synergy.names()`: `circle`, `square`, ...) or linear (`Synergy.linear`).
 #[pyclass(module = "deltahands._native", name = "Synergy", frozen)]
 pub struct PySynergy {
     syn: Synergy,
@@ -357,6 +370,7 @@ impl PySynergy {
         })
     }
 
+    /// The named synergies.
     #[staticmethod]
     fn names() -> Vec<&'static str> {
         SYNERGIES.to_vec()
@@ -387,10 +401,12 @@ impl PySynergy {
         })
     }
 
+    /// The synergy's name (`linear` for `Synergy.linear`).
     #[getter]
     fn name(&self) -> String {
         self.syn.name.clone()
     }
+    /// Latent dimensions, k.
     #[getter]
     fn latent_dim(&self) -> usize {
         self.syn.latent_dim()
