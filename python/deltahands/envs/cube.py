@@ -102,6 +102,11 @@ DOC = """
       `reset(options={"state": s})`), pickling and copying; calls after `close()` raise
       `ClosedEnvironmentError`; `hand` accepts TOML text. The action penalty is summed
       after the task's own terms, which changes rewards in the last bits of a float.
+    - v0, 2026-12-15, later (same id, dynamics unchanged): a call that raises changes
+      nothing (a reset with a bad seed or state leaves the env as it was); a step before
+      any successful reset or `set_state` raises Gymnasium's `ResetNeeded`; `seed` must be
+      None or an integer in [0, 2**64) (`ArgumentError`; it was `OverflowError` or
+      Gymnasium's error); a Rust panic raises `InternalError`.
 """
 
 
