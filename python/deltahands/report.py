@@ -103,17 +103,19 @@ def _merge(t, s):
 
 def aids_text(cfg: dict) -> str:
     """The training aids a run's config turned on, in words (`none` when none was)."""
-    a = cfg.get("aids") or {}
+    from .aids import settings
+
+    a = settings(cfg)  # every default filled in
     on = []
-    d = a.get("demos") or {}
-    if (a.get("bc") or {}).get("enabled"):
-        on.append(f"BC on {d.get('episodes', 200)} scripted demos (DART noise {d.get('noise', 0.0)}, {a['bc'].get('epochs', 30)} epochs)")
-    if (a.get("bc_during") or {}).get("enabled"):
+    d = a["demos"]
+    if a["bc"]["enabled"]:
+        on.append(f"BC on {d['episodes']} scripted demos (DART noise {d['noise']}, {a['bc']['epochs']} epochs)")
+    if a["bc_during"]["enabled"]:
         b = a["bc_during"]
-        on.append(f"a BC term during PPO (coefficient {b.get('coef', 1.0)}, annealed to 0 at {b.get('anneal_timesteps', 1_000_000):,} env steps)")
-    if (a.get("curriculum") or {}).get("enabled"):
+        on.append(f"a BC term during PPO (coefficient {b['coef']}, annealed to 0 at {b['anneal_timesteps']:,} env steps)")
+    if a["curriculum"]["enabled"]:
         c = a["curriculum"]
-        on.append(f"{100 * c.get('fraction', 0.3):.0f}% of episodes started from demo states (annealed to 0 at {c.get('anneal_timesteps', 1_000_000):,})")
+        on.append(f"{100 * c['fraction']:.0f}% of episodes started from demo states (annealed to 0 at {c['anneal_timesteps']:,})")
     return "; ".join(on) if on else "none"
 
 
