@@ -21,7 +21,10 @@
 //!
 //! Sideways the legs buckle: the lateral force saturates at `buckling_force * mean(c_i)`.
 //! The platform tilts against an angular spring `tilt_stiffness * mean(c_i)`, and a hard
-//! stop keeps it within `max_deflection` of its target on every axis.
+//! stop keeps it within `max_deflection` of its target sideways (x and y of the finger
+//! frame; `World::hard_stop` says why not along the axis). The stop matters where the
+//! support factors vanish: a tip dragged out of its workspace has almost no stiffness
+//! left, and without the stop a contact could fling it away from the hand.
 //!
 //! The stiffness matrix is applied through its diagonal in the finger frame (x, y sideways,
 //! z along the finger); the off-diagonal terms, up to a quarter of the diagonal near the
@@ -58,8 +61,8 @@ pub struct ComplianceParams {
     pub tilt_stiffness: f64,
     /// Damping of every compliance axis as a fraction of critical damping.
     pub damping_ratio: f64,
-    /// Largest deflection of the platform from its target along any finger axis, m: a
-    /// buckled leg folds but still ties the tip to the palm.
+    /// Largest sideways deflection (x or y of the finger frame) of the platform from its
+    /// target, m: a buckled leg folds but still ties the tip to the palm.
     pub max_deflection: f64,
 }
 

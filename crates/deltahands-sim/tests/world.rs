@@ -221,3 +221,37 @@ fn actuators_respect_their_speed_limit() {
         .iter()
         .all(|a| (a - 0.02).abs() < 1e-12));
 }
+
+#[test]
+fn a_fingertip_dragged_sideways_stops_at_max_deflection_and_springs_back() {
+    // 10 N sideways is four times the buckling force: the legs give way and, without the
+    // hard stop, nothing would keep the tip near its finger.
+    let mut w = cube_world(
+        preset_hand("paper-9").unwrap(),
+        CubeSpec::default(),
+        PhysicsParams::default(),
+    )
+    .unwrap();
+    let up = nalgebra::Translation3::new(0.0, 0.0, 0.1) * w.palm_pose();
+    w.place_palm(up);
+    w.steps(20);
+    let max = w.params().compliance.max_deflection;
+    let mut widest: f64 = 0.0;
+    for _ in 0..100 {
+        w.push_tip(0, nalgebra::Vector3::new(10.0, 0.0, 0.0));
+        w.step();
+        let d = w.deflection(0);
+        widest = widest.max(d.x.abs()).max(d.y.abs());
+        // rapier keeps positions in f32: a micrometre of slack.
+        assert!(d.x.abs() <= max + 1e-6 && d.y.abs() <= max + 1e-6, "{d:?}");
+    }
+    assert!(
+        widest > 0.9 * max,
+        "the push reached {:.1} mm",
+        widest * 1e3
+    );
+    assert!(w.hard_stops() > 0);
+    w.steps(100);
+    assert!(w.deflection(0).norm() < 0.002, "{:?}", w.deflection(0));
+    assert!(w.physics_error().is_none());
+}

@@ -276,6 +276,7 @@ impl World {
             tip_inertia,
             finger_isos,
             cap_push: Vector3::zeros(),
+            hard_stops: 0,
         };
         world.update_fingers();
         Ok(world)

@@ -61,6 +61,9 @@ pub struct World {
     finger_isos: Vec<Isometry3<f64>>,
     /// External torque pushed on a threaded cap for the next step (tests), N m.
     cap_push: Vector3<f64>,
+    /// Physics steps in which the compliance's hard stop moved some fingertip back
+    /// (a diagnostic of this world object; not part of the snapshot).
+    hard_stops: u64,
 }
 
 pub fn rpy_rotation(rpy: [f64; 3]) -> UnitQuaternion<f64> {

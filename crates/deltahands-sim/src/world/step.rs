@@ -118,6 +118,7 @@ impl World {
             body.reset_forces(false);
             body.reset_torques(false);
         }
+        self.hard_stop();
         self.track_thread(dt);
         // With a deformable body, the same pass over the tips' contacts gives each tip's
         // squeeze: its normal force against the table or another tip.
@@ -145,6 +146,51 @@ impl World {
         }
         self.steps_since_sense += 1;
         self.check();
+    }
+
+    /// The compliance's hard stop: a platform farther than `max_deflection` sideways (x or
+    /// y of its finger frame) from its FK target is put back on that bound, and its
+    /// velocity relative to the palm loses its outward part on that axis. Without it a
+    /// fingertip dragged sideways out of its finger's workspace (where the legs lie flat
+    /// and support nothing, so the compliance's stiffness vanishes) is a free ball that a
+    /// contact can launch away from the hand. Along the finger axis the legs' stiffness
+    /// does not depend on the deflection and the spring has no force limit, so that axis
+    /// needs no stop (and a rigid one would fight the table under a wrist pressing down).
+    /// Within the bound it does nothing.
+    fn hard_stop(&mut self) {
+        let max = self.params.compliance.max_deflection;
+        let a = self.actuator_positions();
+        let palm_v = convert::na(self.s.bodies[self.h.palm].linvel());
+        let mut stopped = false;
+        for k in 0..self.hand.num_fingers() {
+            let frame = self.finger_frame(k);
+            let target = self.fk_local(k, &a);
+            let body = &mut self.s.bodies[self.h.tips[k]];
+            let w = convert::na(body.translation());
+            let d = frame.inverse_transform_point(&w.into()).coords - target;
+            if d.x.abs() <= max && d.y.abs() <= max {
+                continue;
+            }
+            stopped = true;
+            let mut v = frame
+                .rotation
+                .inverse_transform_vector(&(convert::na(body.linvel()) - palm_v));
+            for i in 0..2 {
+                if (d[i] > max && v[i] > 0.0) || (d[i] < -max && v[i] < 0.0) {
+                    v[i] = 0.0;
+                }
+            }
+            let back = Vector3::new(d.x.clamp(-max, max), d.y.clamp(-max, max), d.z);
+            let at = frame * nalgebra::Point3::from(target + back);
+            body.set_translation(convert::vec(&at.coords), true);
+            body.set_linvel(convert::vec(&(frame.rotation * v + palm_v)), true);
+        }
+        self.hard_stops += u64::from(stopped);
+    }
+
+    /// Physics steps in which the compliance's hard stop acted, since this world was built.
+    pub fn hard_stops(&self) -> u64 {
+        self.hard_stops
     }
 
     /// `n` physics steps; the contact forces reported afterwards are their mean.
