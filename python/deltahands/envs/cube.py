@@ -55,7 +55,10 @@ DOC = """
     The hand pinches the cube 20 mm above the table (an initial grasp made during reset; its
     springs start loaded, so no closing motion is needed); cube position jittered by 1 mm, yaw
     45 deg +- 0.05 rad (faces toward the fingers). `start="table"` starts with the cube on the
-    table between the open fingers. The goal is the start pose offset by a point in a disc of
+    table between the open fingers. With `start="hand"` a hand whose fingers cannot hold the
+    cube there (too few around it, or a gap of more than half a turn between neighbours, as
+    the `two-finger` preset) is refused at construction: a 0.5 s hold of the start grasp is
+    simulated and a drop raises `ConfigError` on `hand`. The goal is the start pose offset by a point in a disc of
     8 mm radius, a height within +-4 mm and a yaw within +-0.4 rad, at least 6 mm or 0.15 rad
     away; goals are drawn the same way for every hand. `reset` returns an empty info.
 
@@ -107,6 +110,14 @@ DOC = """
       any successful reset or `set_state` raises Gymnasium's `ResetNeeded`; `seed` must be
       None or an integer in [0, 2**64) (`ArgumentError`; it was `OverflowError` or
       Gymnasium's error); a Rust panic raises `InternalError`.
+    - v0, 2026-12-20 (same id): the soft-finger compliance's documented hard stop is now
+      applied: a fingertip is kept within 12 mm of its target sideways (it had no bound, and
+      a tip dragged out of its workspace, where its stiffness fades, could be flung away), and
+      a hand that cannot hold the cube in the start grasp is refused at construction with a
+      `ConfigError` on `hand` (every episode of it ended in a drop at its first step; the
+      presets hold it except `two-finger`, which needs `start="table"`).
+      A rollout in which no tip is pushed that far is bit-for-bit unchanged (random-action
+      rollouts of paper-12, paper-9 and paper-5 checked).
 """
 
 

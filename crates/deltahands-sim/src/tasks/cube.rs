@@ -3,7 +3,7 @@
 //! A cube held by the fingers at the start of each episode is to be moved to a goal
 //! position and yaw. Goals are drawn the same way for every hand.
 
-use deltahands_core::{Hand, Problem, Result};
+use deltahands_core::{Error, Hand, Problem, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_pcg::Pcg64;
@@ -212,6 +212,9 @@ impl Task for CubeTask {
             rpy_rotation([std::f64::consts::PI, 0.0, 0.0]),
         );
         world.place_palm(palm_home);
+        if t.start == Start::Hand {
+            start_grasp_holds(cfg, &scene, palm_home, half)?;
+        }
         Ok((
             world,
             CubeTask {
@@ -251,12 +254,7 @@ impl Task for CubeTask {
         );
         cx.driver.place_palm(&mut cx.world, self.palm_home);
         match t.start {
-            Start::Hand => {
-                cx.world.place_object(0, cube);
-                let touch = self.tip_targets_world(&cfg.hand, half + r);
-                let pinch = actuators_for_tips(&cfg.hand, &ring(&cfg.hand, half + r - SQUEEZE, z));
-                cx.world.place_grasp(&pinch, &touch);
-            }
+            Start::Hand => place_in_grasp(&mut cx.world, &cfg.hand, self.palm_home, cube, half),
             Start::Table => {
                 let on_table = Isometry3::from_parts(
                     Translation3::new(jitter_xy.x, jitter_xy.y, half),
@@ -299,9 +297,7 @@ impl Task for CubeTask {
         out.info.yaw_error = yaw.abs();
         let within = d < t.success_position && yaw.abs() < t.success_yaw;
         self.held = if within { self.held + 1 } else { 0 };
-        let p = cx.world.object_pose(0).translation.vector;
-        let dropped =
-            p.z < self.start_pos.z - 0.015 || (p.xy() - self.start_pos.xy()).norm() > 0.03;
+        let dropped = dropped(&self.start_pos, &cx.world.object_pose(0).translation.vector);
         let rw = t.reward;
         // Positive shaping (in the style of IsaacGymEnvs' 1 / (d_rot + 0.1)): each error
         // term gives up to 1 per step, so ending an episode early by dropping the cube
@@ -394,20 +390,80 @@ impl Task for CubeTask {
     }
 }
 
+/// The cube counts as dropped 15 mm below or 30 mm sideways of where it started (m).
+fn dropped(start: &Vector3<f64>, p: &Vector3<f64>) -> bool {
+    p.z < start.z - 0.015 || (p.xy() - start.xy()).norm() > 0.03
+}
+
+/// The cube at `cube` (world) between the fingertips, which press `SQUEEZE` into its faces
+/// on a ring around it.
+fn place_in_grasp(
+    world: &mut World,
+    hand: &Hand,
+    palm: Isometry3<f64>,
+    cube: Isometry3<f64>,
+    half: f64,
+) {
+    let r = hand.spec().tip.radius;
+    let z = grasp_height(hand);
+    world.place_object(0, cube);
+    let touch: Vec<Vector3<f64>> = ring(hand, half + r, z)
+        .iter()
+        .map(|t| (palm * nalgebra::Point3::from(*t)).coords)
+        .collect();
+    let pinch = actuators_for_tips(hand, &ring(hand, half + r - SQUEEZE, z));
+    world.place_grasp(&pinch, &touch);
+}
+
+/// Seconds the start grasp must hold the cube, with the actuators still, at construction.
+const START_HOLD: f64 = 0.5;
+
+/// With `start="hand"` every episode begins with the cube pinched on a ring of fingertips;
+/// a hand whose fingers cannot hold it there (too few around the cube, or too far apart
+/// or out of reach of the ring) would end every episode at its first step. Refuse such a
+/// hand up front: build the start on a world of its own, with the config's middle cube,
+/// and check that it stays held for `START_HOLD` s.
+fn start_grasp_holds(
+    cfg: &CubeConfig,
+    scene: &crate::scene::SceneSpec,
+    palm: Isometry3<f64>,
+    half: f64,
+) -> Result<()> {
+    let mut w = World::new(cfg.hand.clone(), scene, cfg.common.physics)?;
+    w.place_palm(palm);
+    let cube = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, palm.translation.z - grasp_height(&cfg.hand)),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4),
+    );
+    place_in_grasp(&mut w, &cfg.hand, palm, cube, half);
+    w.steps(2);
+    let start = w.object_pose(0).translation.vector;
+    let n = (START_HOLD / cfg.common.physics.schedule.dt).round() as usize;
+    w.steps(n);
+    let p = w.object_pose(0).translation.vector;
+    if w.physics_error().is_none() && !dropped(&start, &p) {
+        return Ok(());
+    }
+    Err(Error::Config(vec![Problem::new(
+        "hand",
+        format!(
+            "this hand does not hold the cube in the task's start grasp (it fell {:.0} mm and \
+             moved {:.0} mm sideways in {START_HOLD} s): start=\"hand\" pinches the cube on a \
+             ring of fingertips, which needs fingers around it (no gap of more than half a \
+             turn between neighbours) that reach the ring; use start=\"table\", or spread the \
+             fingers",
+            (start.z - p.z).max(0.0) * 1e3,
+            (p.xy() - start.xy()).norm() * 1e3
+        ),
+    )]))
+}
+
 impl CubeTask {
     pub fn goal(&self) -> (Vector3<f64>, f64) {
         (self.goal_pos, self.goal_yaw)
     }
     pub fn cube_half(&self) -> f64 {
         self.cube_half
-    }
-
-    fn tip_targets_world(&self, hand: &Hand, rho: f64) -> Vec<Vector3<f64>> {
-        let z = grasp_height(hand);
-        ring(hand, rho, z)
-            .iter()
-            .map(|t| (self.palm_home * nalgebra::Point3::from(*t)).coords)
-            .collect()
     }
 
     fn errors(&self, world: &World) -> (Vector3<f64>, f64) {
