@@ -58,7 +58,8 @@ DOC = """
     table between the open fingers. With `start="hand"` a hand whose fingers cannot hold the
     cube there (too few around it, or a gap of more than half a turn between neighbours, as
     the `two-finger` preset) is refused at construction: a 0.5 s hold of the start grasp is
-    simulated and a drop raises `ConfigError` on `hand`. The goal is the start pose offset by a point in a disc of
+    simulated with the heaviest, most slippery cube at the smallest and the largest size,
+    and a drop raises `ConfigError` on `hand`. The goal is the start pose offset by a point in a disc of
     8 mm radius, a height within +-4 mm and a yaw within +-0.4 rad, at least 6 mm or 0.15 rad
     away; goals are drawn the same way for every hand. `reset` returns an empty info.
 
@@ -115,7 +116,8 @@ DOC = """
       a tip dragged out of its workspace, where its stiffness fades, could be flung away), and
       a hand that cannot hold the cube in the start grasp is refused at construction with a
       `ConfigError` on `hand` (every episode of it ended in a drop at its first step; the
-      presets hold it except `two-finger`, which needs `start="table"`).
+      presets hold it except `two-finger`, which needs `start="table"`). The hold is checked
+      with the hardest cubes the episodes draw, not only the middle one.
       A rollout in which no tip is pushed that far is bit-for-bit unchanged (random-action
       rollouts of paper-12, paper-9 and paper-5 checked).
 """

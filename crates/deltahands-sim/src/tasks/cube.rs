@@ -213,7 +213,7 @@ impl Task for CubeTask {
         );
         world.place_palm(palm_home);
         if t.start == Start::Hand {
-            start_grasp_holds(cfg, &scene, palm_home, half)?;
+            start_grasp_holds(cfg, &scene, palm_home)?;
         }
         Ok((
             world,
@@ -421,41 +421,51 @@ const START_HOLD: f64 = 0.5;
 /// With `start="hand"` every episode begins with the cube pinched on a ring of fingertips;
 /// a hand whose fingers cannot hold it there (too few around the cube, or too far apart
 /// or out of reach of the ring) would end every episode at its first step. Refuse such a
-/// hand up front: build the start on a world of its own, with the config's middle cube,
-/// and check that it stays held for `START_HOLD` s.
+/// hand up front: build the start on a world of its own and check that it stays held for
+/// `START_HOLD` s, for the hardest cubes the episodes draw: the heaviest and most slippery,
+/// at the smallest and the largest size (a hand can reach round the middle cube and still
+/// drop the others; the design-space tests found 3% of random hands that did).
 fn start_grasp_holds(
     cfg: &CubeConfig,
     scene: &crate::scene::SceneSpec,
     palm: Isometry3<f64>,
-    half: f64,
 ) -> Result<()> {
-    let mut w = World::new(cfg.hand.clone(), scene, cfg.common.physics)?;
-    w.place_palm(palm);
-    let cube = Isometry3::from_parts(
-        Translation3::new(0.0, 0.0, palm.translation.z - grasp_height(&cfg.hand)),
-        UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4),
-    );
-    place_in_grasp(&mut w, &cfg.hand, palm, cube, half);
-    w.steps(2);
-    let start = w.object_pose(0).translation.vector;
-    let n = (START_HOLD / cfg.common.physics.schedule.dt).round() as usize;
-    w.steps(n);
-    let p = w.object_pose(0).translation.vector;
-    if w.physics_error().is_none() && !dropped(&start, &p) {
-        return Ok(());
+    let t = &cfg.task;
+    for size in t.size {
+        let half = 0.5 * size;
+        let mut w = World::new(cfg.hand.clone(), scene, cfg.common.physics)?;
+        w.set_object_box(0, Vector3::repeat(half), t.mass[1], t.friction[0]);
+        w.place_palm(palm);
+        let cube = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, palm.translation.z - grasp_height(&cfg.hand)),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4),
+        );
+        place_in_grasp(&mut w, &cfg.hand, palm, cube, half);
+        w.steps(2);
+        let start = w.object_pose(0).translation.vector;
+        let n = (START_HOLD / cfg.common.physics.schedule.dt).round() as usize;
+        w.steps(n);
+        let p = w.object_pose(0).translation.vector;
+        if w.physics_error().is_none() && !dropped(&start, &p) {
+            continue;
+        }
+        return Err(Error::Config(vec![Problem::new(
+            "hand",
+            format!(
+                "this hand does not hold the cube in the task's start grasp (a {:.0} mm, {:.0} g \
+                 cube with friction {:.2} fell {:.0} mm and moved {:.0} mm sideways in \
+                 {START_HOLD} s): start=\"hand\" pinches the cube on a ring of fingertips, \
+                 which needs fingers around it (no gap of more than half a turn between \
+                 neighbours) that reach the ring; use start=\"table\", or spread the fingers",
+                size * 1e3,
+                t.mass[1] * 1e3,
+                t.friction[0],
+                (start.z - p.z).max(0.0) * 1e3,
+                (p.xy() - start.xy()).norm() * 1e3
+            ),
+        )]));
     }
-    Err(Error::Config(vec![Problem::new(
-        "hand",
-        format!(
-            "this hand does not hold the cube in the task's start grasp (it fell {:.0} mm and \
-             moved {:.0} mm sideways in {START_HOLD} s): start=\"hand\" pinches the cube on a \
-             ring of fingertips, which needs fingers around it (no gap of more than half a \
-             turn between neighbours) that reach the ring; use start=\"table\", or spread the \
-             fingers",
-            (start.z - p.z).max(0.0) * 1e3,
-            (p.xy() - start.xy()).norm() * 1e3
-        ),
-    )]))
+    Ok(())
 }
 
 impl CubeTask {
