@@ -20,13 +20,13 @@ def test_scripted_fold_reaches_08_in_at_least_7_of_10_seeds():
     assert r["max_steps"] <= time_limit(1), r
 
 
-def test_scripted_two_folds_fold_twice_within_the_level_time_limit():
+def test_scripted_two_folds_reach_08_in_at_least_7_of_10_seeds():
     # The second fold is the first one's gait turned a quarter turn, on the doubled strip.
-    # Measured on 100 seeds (1000 to 1099): 22% reach the 0.8 success threshold, mean final
-    # normalised performance 0.73 (one fold alone scores about 0.35 on this level's metric),
-    # at most 156 steps. This checks that both folds happen on 10 seeds, not the 80% target.
+    # Measured on 100 seeds (1000 to 1099): 92% reach the 0.8 success threshold, mean final
+    # normalised performance 0.84 (one fold alone scores about 0.35 on this level's metric),
+    # at most 150 steps; 9 of these 10.
     r = evaluate_cloth_scripted("paper-9", episodes=10, seed=1000, folds=2, max_episode_steps=time_limit(2))
-    assert r["normalized_performance"] >= 0.6, r
+    assert r["success"] >= 0.7, r
     assert r["max_steps"] <= time_limit(2), r
 
 

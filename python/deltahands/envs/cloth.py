@@ -72,7 +72,7 @@ DOC = """
     when that step terminates): 1.5
     times what the scripted fold needs per fold (the slowest of 100 seeds, 83 steps),
     registered as 125 steps (6.25 s) for one fold; `deltahands.envs.cloth.time_limit(folds)`
-    gives it for a level (249 for two folds, 1.6 times the at most 156 steps that the
+    gives it for a level (249 for two folds, 1.6 times the at most 152 steps that the
     scripted two-fold gait takes; pass it as `max_episode_steps`). A physics error (non-finite cloth or body state, a body escaping)
     truncates the episode with zero reward and `info["physics_error"]`. The info also has
     `normalized_performance`, `fold_error` (m), `held` (particles held), `pinched` (held
@@ -104,9 +104,9 @@ DOC = """
     episodes with paper-9 (seeds 1000 to 1099; mean final normalised performance 0.83, 76
     steps on average), 95 with paper-12 and 88 with paper-5. With `folds=2` it folds a second
     time, its gait turned a quarter turn on the doubled strip (the moving edge from the
-    crease end (0,0.5) to the corner (0,1)): 22 of 100 episodes reach the success threshold,
-    mean final normalised performance 0.73 (a first fold alone scores about 0.35 on that
-    level), 151 steps on average.
+    crease end (0,0.5) to the corner (0,1)), pinching the short doubled edge nearer its ends:
+    92 of 100 episodes reach the success threshold with paper-9 (94 with paper-12, 93 with
+    paper-5), mean final normalised performance 0.84, 146 steps on average.
 
     ## Version History
     - v0: first version.
@@ -127,6 +127,9 @@ DOC = """
     - v0, 2026-12-20 (same id): the soft-finger compliance's documented hard stop is now
       applied: a fingertip is kept within 12 mm of its target sideways (it had no bound, and
       a tip dragged out of its workspace, where its stiffness fades, could be flung away).
+      `ClothScriptedPolicy`'s second fold pinches the doubled edge nearer its ends
+      (`ClothScriptedPolicy.SECOND`): 92% of two-fold episodes succeed, from 22% (a policy
+      change; the env is unchanged).
       A rollout in which no tip is pushed that far is bit-for-bit unchanged (the scripted
       folds and the committed paper-9 model's evaluation checked; random-action rollouts
       do push tips that far and differ).

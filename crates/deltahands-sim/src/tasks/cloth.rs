@@ -180,7 +180,7 @@ pub type ClothEnv = TaskEnv<ClothTask>;
 /// Control steps the scripted fold needs for one fold: the slowest of 100 seeded episodes
 /// (paper-9, seeds 1000 to 1099: 76 on average, 83 at most; see docs/cloth.md). The default
 /// time limit is 1.5 times it per fold. For two folds that is 249 steps, 1.6 times what the
-/// scripted two-fold gait takes (at most 156 steps on the same seeds; docs/cloth.md).
+/// scripted two-fold gait takes (at most 152 steps on the same seeds; docs/cloth.md).
 pub const SCRIPTED_STEPS_PER_FOLD: f64 = 83.0;
 
 /// How far the wrist may carry the palm from home: x and y, m each way; z down and up, m.
