@@ -203,3 +203,31 @@ def test_a_registered_fake_task_reaches_every_reader(fake):
     benchmark._fill_from_registry(t)
     assert t == {"task": "fakecube", "name": "FakeCube", "env_id": fake.id}
     assert benchmark.random_action_measure(fake.id, {}, samples=2, sequence=1, hold_steps=1)["available"] is False
+
+
+def test_a_harder_level_warns_that_the_registered_time_limit_cuts_it_short():
+    # The registered limit is the default level's (one fold, 125 steps); two folds need 249.
+    with pytest.warns(UserWarning, match=r"folds=2: the time limit is the registered 125 steps .* pass max_episode_steps=249"):
+        gym.make("DeltaHands/ClothFold-v0", folds=2).reset(seed=0)
+    with pytest.warns(UserWarning, match=r"target_turns=1.0: .* pass max_episode_steps=855"):
+        gym.make_vec("DeltaHands/CapTwist-v0", num_envs=2, vectorization_mode="vector_entry_point", target_turns=1.0)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        warnings.filterwarnings("ignore", message=".*(Gym|np.bool8).*")
+        gym.make("DeltaHands/ClothFold-v0", folds=2, max_episode_steps=249).reset(seed=0)
+        gym.make("DeltaHands/ClothFold-v0").reset(seed=0)
+        gym.make_vec("DeltaHands/ClothFold-v0", num_envs=2, vectorization_mode="vector_entry_point", folds=2, max_episode_steps=249)
+
+
+def test_the_trainer_uses_the_level_s_own_time_limit():
+    from deltahands.train import with_level_time_limit
+
+    cfg = {"env_id": "DeltaHands/ClothFold-v0", "env": {"hand": "paper-9", "folds": 2}}
+    assert with_level_time_limit(cfg)["env"]["max_episode_steps"] == tasks.get("cloth").time_limit(folds=2) == 249
+    assert "max_episode_steps" not in cfg["env"]  # the input is not changed
+    one = {"env_id": "DeltaHands/ClothFold-v0", "env": {"folds": 1}}
+    assert with_level_time_limit(one) == one
+    own = {"env_id": "DeltaHands/ClothFold-v0", "env": {"folds": 2, "max_episode_steps": 300}}
+    assert with_level_time_limit(own) == own

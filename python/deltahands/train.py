@@ -57,6 +57,22 @@ def set_dotted(cfg: dict, key: str, value) -> None:
     node[parts[-1]] = value
 
 
+def with_level_time_limit(cfg: dict) -> dict:
+    """`cfg` with `env.max_episode_steps` set to the time limit of the level its env
+    arguments choose, when that differs from the id's registered one and the config sets
+    none: `gymnasium.make` applies the registered limit, which is the default level's (a
+    two-fold cloth would be cut at one fold's 125 steps instead of its own 249)."""
+    env = dict(cfg.get("env") or {})
+    if env.get("max_episode_steps") is not None or "task_config" in env:
+        return cfg
+    entry = tasks.get(cfg["env_id"])
+    level = {k: env[k] for k in entry.arguments if k in env}
+    limit = entry.time_limit(**level) if level else entry.time_limit()
+    if limit == entry.time_limit():
+        return cfg
+    return {**cfg, "env": {**env, "max_episode_steps": int(limit)}}
+
+
 def _make_env(cfg, seed, num_envs=None):
     from .sb3 import make_vec_env
 
@@ -168,6 +184,8 @@ def train(cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, 
 
     say = log or (lambda m: None)
     train_config.check(cfg)
+    if not resume:
+        cfg = with_level_time_limit(cfg)
     torch.set_num_threads(1)
     os.makedirs(run_dir, exist_ok=True)
     ckpt_dir = os.path.join(run_dir, "checkpoint")

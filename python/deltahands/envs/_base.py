@@ -5,6 +5,7 @@ info and rendering logic live here once."""
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -22,12 +23,24 @@ COMMON = ("num_threads", "render_mode")
 NO_LIMIT = 2**31 - 1
 
 
+def _warn_level_limit(entry, kwargs: dict, limit: int) -> None:
+    """Warn when the registered time limit (the default level's, applied by gymnasium's
+    make and make_vec) cuts short the level that the env arguments chose."""
+    level = {k: kwargs[k] for k in entry.arguments if k in kwargs}
+    own = entry.time_limit(**level) if level else limit
+    if own != limit:
+        args = ", ".join(f"{k}={v!r}" for k, v in level.items() if v != entry.defaults().get(k))
+        warnings.warn(f"{entry.id} with {args}: the time limit is the registered {limit} steps (the default level's); this level's own is {own} (deltahands.tasks.get({entry.name!r}).time_limit({args})); pass max_episode_steps={own} to use it", stacklevel=3)
+
+
 class _Renders:
     """`render()` through the software renderer, created on first use; the closed-env
     guard; pickling through the env state."""
 
     _renderer = None
     _closed = False
+    # Whether the first reset has checked the TimeLimit wrapper's limit against the level's.
+    _limit_checked = False
     # Whether a reset (or the single env's set_state) has succeeded; True for envs
     # unpickled from before the flag existed.
     _started = True
@@ -122,6 +135,7 @@ class _Task:
         # Only the arguments given go to Rust: the defaults are Rust's.
         args = {k: v for k, v in kwargs.items() if k in defaults and k not in ("hand", "task_config")}
         self._build_args = (entry.native_name, spec, num_envs, threads, args or None, task_config)
+        self._build_kwargs = args
         self._batch = _native.make_batch(*self._build_args)
         self.hand = spec
         self.num_threads = threads
@@ -204,6 +218,13 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
             return obs, {}
         super().reset(seed=seed)
         self._follow_time_limit(b)
+        if not self._own_limit and not self._limit_checked:
+            from .state import calling_time_limit
+
+            self._limit_checked = True
+            tl = calling_time_limit(self)
+            if tl is not None and tl._max_episode_steps:
+                _warn_level_limit(type(self).TASK, self._build_kwargs, int(tl._max_episode_steps))
         # The batch resets an ended episode in the step that ends it (same-step
         # autoreset); an unseeded reset right after returns that episode's first
         # observation instead of drawing another one.
@@ -302,6 +323,9 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         self.num_envs = check_num_envs(num_envs)
         mode = _autoreset_mode(autoreset_mode)
         self._build(self.num_envs, kwargs)
+        # make_vec passes the registered limit as max_episode_steps (the default level's).
+        if kwargs.get("max_episode_steps") == type(self).TASK.time_limit():
+            _warn_level_limit(type(self).TASK, kwargs, int(kwargs["max_episode_steps"]))
         self._batch.autoreset_mode = _MODES[mode]
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}

@@ -120,7 +120,10 @@ DOC = """
       applied: a fingertip is kept within 12 mm of its target sideways (it had no bound, and
       a tip dragged out of its workspace, where its stiffness fades, could be flung away).
       A rollout in which no tip is pushed that far is bit-for-bit unchanged (random-action
-      rollouts of paper-12, paper-9 and paper-5 checked).
+      rollouts of paper-12, paper-9 and paper-5 checked). With a harder level
+      (`target_turns`, `remove`) and no `max_episode_steps`, the env warns that the
+      registered limit (half a turn's 450 steps) cuts it short; `deltahands train` passes
+      the level's own.
 """
 
 

@@ -127,12 +127,13 @@ DOC = """
     - v0, 2026-12-20 (same id): the soft-finger compliance's documented hard stop is now
       applied: a fingertip is kept within 12 mm of its target sideways (it had no bound, and
       a tip dragged out of its workspace, where its stiffness fades, could be flung away).
-      `ClothScriptedPolicy`'s second fold pinches the doubled edge nearer its ends
-      (`ClothScriptedPolicy.SECOND`): 92% of two-fold episodes succeed, from 22% (a policy
-      change; the env is unchanged).
       A rollout in which no tip is pushed that far is bit-for-bit unchanged (the scripted
       folds and the committed paper-9 model's evaluation checked; random-action rollouts
-      do push tips that far and differ).
+      do push tips that far and differ). `ClothScriptedPolicy`'s second fold pinches the
+      doubled edge nearer its ends (`ClothScriptedPolicy.SECOND`): 92% of two-fold
+      episodes succeed, from 22% (a policy change; the env is unchanged). With `folds=2`
+      and no `max_episode_steps`, the env warns that the registered limit (one fold's 125
+      steps) cuts the level short (its own is 249); `deltahands train` passes the level's.
 """
 
 
