@@ -62,7 +62,10 @@ pub struct ComplianceParams {
     /// Damping of every compliance axis as a fraction of critical damping.
     pub damping_ratio: f64,
     /// Largest sideways deflection (x or y of the finger frame) of the platform from its
-    /// target, m: a buckled leg folds but still ties the tip to the palm.
+    /// target, m: a buckled leg folds but still ties the tip to the palm. It lies beyond
+    /// the deflection at which the legs buckle at the workspace centre (about 2 N at about
+    /// 115 N/m, 17 mm), so that the lateral force keeps its linear rise up to buckling
+    /// (the paper's Fig. 7f); at 12 mm it capped that rise at about 1.9 N.
     pub max_deflection: f64,
 }
 
@@ -75,7 +78,7 @@ impl Default for ComplianceParams {
             buckling_force: 2.6,
             tilt_stiffness: 2.0,
             damping_ratio: 0.7,
-            max_deflection: 0.012,
+            max_deflection: 0.020,
         }
     }
 }

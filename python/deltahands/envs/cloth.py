@@ -125,7 +125,7 @@ DOC = """
       None or an integer in [0, 2**64) (`ArgumentError`; it was `OverflowError` or
       Gymnasium's error); a Rust panic raises `InternalError`; `ClothScriptedPolicy` folds twice with `folds=2`.
     - v0, 2026-12-20 (same id): the soft-finger compliance's documented hard stop is now
-      applied: a fingertip is kept within 12 mm of its target sideways (it had no bound, and
+      applied: a fingertip is kept within 20 mm of its target sideways (it had no bound, and
       a tip dragged out of its workspace, where its stiffness fades, could be flung away).
       A rollout in which no tip is pushed that far is bit-for-bit unchanged (the scripted
       folds and the committed paper-9 model's evaluation checked; random-action rollouts

@@ -112,7 +112,7 @@ DOC = """
       None or an integer in [0, 2**64) (`ArgumentError`; it was `OverflowError` or
       Gymnasium's error); a Rust panic raises `InternalError`.
     - v0, 2026-12-20 (same id): the soft-finger compliance's documented hard stop is now
-      applied: a fingertip is kept within 12 mm of its target sideways (it had no bound, and
+      applied: a fingertip is kept within 20 mm of its target sideways (it had no bound, and
       a tip dragged out of its workspace, where its stiffness fades, could be flung away), and
       a hand that cannot hold the cube in the start grasp is refused at construction with a
       `ConfigError` on `hand` (every episode of it ended in a drop at its first step; the
