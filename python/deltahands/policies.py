@@ -227,7 +227,8 @@ class ClothScriptedPolicy:
     # The second fold's own parameters. Its outer tips end inside the doubled flap, so they
     # leave it sideways (`out`) and do not open. The doubled edge is short (45 mm) and
     # springy: its pinches sit nearer the ends and the edge (inset_x, inset_in), press
-    # harder, and place lower (tuned on seeds 5000 to 5029 and 6000 to 6059; docs/cloth.md).
+    # harder, and place lower (tuned on seeds 1000 to 1009, 5000 to 5029 and 6000 to 6059;
+    # docs/cloth.md).
     SECOND: dict = {"out": 0.02, "open": 0.0, "inset_x": 0.005, "inset_in": 0.001, "press": 0.001, "place": 0.003}
 
     def reset(self):
