@@ -231,3 +231,12 @@ def test_the_trainer_uses_the_level_s_own_time_limit():
     assert with_level_time_limit(one) == one
     own = {"env_id": "DeltaHands/ClothFold-v0", "env": {"folds": 2, "max_episode_steps": 300}}
     assert with_level_time_limit(own) == own
+
+
+def test_a_caller_s_own_limit_on_the_default_level_does_not_warn():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        warnings.filterwarnings("ignore", message=".*(Gym|np.bool8).*")
+        gym.make("DeltaHands/ClothFold-v0", max_episode_steps=300).reset(seed=0)

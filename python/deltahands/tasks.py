@@ -114,6 +114,11 @@ class TaskEntry:
         """The default time limit in env steps of the level the arguments set."""
         return _native.time_limit(self.native_name, arguments=arguments or None)
 
+    def level_time_limit(self, env_kwargs: dict) -> int:
+        """The default time limit of the level that env arguments choose (the task's own
+        arguments among them; the others are ignored)."""
+        return self.time_limit(**{k: env_kwargs[k] for k in self.arguments if k in env_kwargs})
+
     def classes(self):
         """The single and the vector env class."""
         m = importlib.import_module(self.module)

@@ -66,8 +66,7 @@ def with_level_time_limit(cfg: dict) -> dict:
     if env.get("max_episode_steps") is not None or "task_config" in env:
         return cfg
     entry = tasks.get(cfg["env_id"])
-    level = {k: env[k] for k in entry.arguments if k in env}
-    limit = entry.time_limit(**level) if level else entry.time_limit()
+    limit = entry.level_time_limit(env)
     if limit == entry.time_limit():
         return cfg
     return {**cfg, "env": {**env, "max_episode_steps": int(limit)}}
