@@ -41,12 +41,12 @@ nav:
   - Home: index.md
   - Hands and kinematics: hands.md
   - Physics model: physics.md
-  - Cable model (task in progress): cable.md
   - Environments:
       - Using the envs: environments.md
       - Cube repositioning: cube.md
       - Cap twisting: cap.md
       - Cloth folding: cloth.md
+      - Cable arrangement: cable.md
       - Adding a task: adding-a-task.md
   - Learning:
       - Training: training.md

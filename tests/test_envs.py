@@ -29,8 +29,8 @@ def test_gymnasium_check_env(env_id, hand, control):
 def test_check_env_other_modes(env_id, mode, wrist):
     from gymnasium.utils.env_checker import check_env
 
-    # The cloth's wrist always translates; its option is the yaw.
-    arm = {"wrist_yaw": wrist} if env_id == "DeltaHands/ClothFold-v0" else {"wrist": wrist}
+    # The cloth's and the cable's wrist always translates; their option is the yaw.
+    arm = {"wrist_yaw": wrist} if "wrist_yaw" in dh.tasks.get(env_id).arguments else {"wrist": wrist}
     env = gym.make(env_id, action_mode=mode, privileged=False, **arm)
     check_env(env.unwrapped, skip_render_check=True)
 
@@ -245,14 +245,14 @@ def test_rendering(env_id):
     a = env.render()
     assert a.shape == (480, 480, 3) and a.dtype == np.uint8
     # The task's objects are in the picture: the cube (red) and the goal (green
-    # wireframe); the cap (red) on the bottle (blue).
+    # wireframe); the cap (red) on the bottle (blue); the cable (red).
     red = (a[..., 0] > 150) & (a[..., 1] < 90) & (a[..., 2] < 90)
     green = (a[..., 1] > 140) & (a[..., 0] < 60) & (a[..., 2] < 100)
     blue = (a[..., 2] > 120) & (a[..., 0] < 90) & (a[..., 1] < 150)
     assert red.sum() > 500
     if "Cube" in env_id:
         assert green.sum() > 20
-    else:
+    elif "Cable" not in env_id:
         assert blue.sum() > 2000
     for _ in range(10):
         env.step(env.action_space.sample())
@@ -270,6 +270,7 @@ def test_rendering(env_id):
         ("DeltaHands/CubeReposition-v0", "synergy:circle_xy"),
         ("DeltaHands/CapTwist-v0", "synergy:circle"),
         ("DeltaHands/ClothFold-v0", "synergy:square"),
+        ("DeltaHands/CableArrange-v0", "synergy:square"),
     ],
 )
 def test_delta_mode_synergy_starts_from_the_reset_pose(env_id, control):

@@ -3,8 +3,8 @@
 It draws the table, the palm, each finger's three Delta links from the kinematics, the
 platforms, the TPU tips and the task's bodies (boxes and cylinders, e.g. the cube and its
 goal as a green wireframe, or the bottle and its cap, whose side faces alternate in shade so
-that its turning shows) and the cloth mesh (the half that moves in a fold red, the other
-blue) with a perspective camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
+that its turning shows), the cloth mesh (the half that moves in a fold red, the other
+blue) and the cable (a tube of spheres, its ends dark; a goal curve in green) with a perspective camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
 `render_mode="rgb_array"` (docs/performance.md gives the measured frame rate) and needs no GPU, display
 or OpenGL.
 """
@@ -107,6 +107,21 @@ class Renderer:
                 depth = float((z[j, i] + z[j + 1, i + 1]) / 2)
                 items.append((depth, "poly", quv, tuple(int(c * shade) for c in colour), None))
 
+    def _cable(self, items, x, radius=0.0035):
+        """The cable as a tube of shaded spheres (its two ends darker, so the end-to-end
+        distance reads at a glance)."""
+        uv, z = self.project(x)
+        n = len(x)
+        for i in range(n):
+            col = (40, 40, 40) if i in (0, n - 1) else (205, 55, 40)
+            items.append((float(z[i]) - radius, "ball", tuple(uv[i]), col, self.focal * radius / z[i]))
+
+    def _goal_curve(self, items, x):
+        """A goal curve on the table: a thin green line."""
+        uv, z = self.project(x)
+        for i in range(len(x) - 1):
+            items.append((float(z[i : i + 2].mean()) + 0.01, "line", [tuple(uv[i]), tuple(uv[i + 1])], (40, 160, 60), 2))
+
     def render(self, s: dict) -> np.ndarray:
         img = Image.new("RGB", (self.w, self.h), (236, 240, 245))
         d = ImageDraw.Draw(img)
@@ -151,6 +166,10 @@ class Renderer:
                 self._cylinder(items, p[:3], quat_matrix(p[3:]), b["size"][0], b["size"][1], col)
         if "cloth" in s:
             self._cloth(items, np.asarray(s["cloth"]))
+        if "cable" in s:
+            self._cable(items, np.asarray(s["cable"]))
+        if "cable_goal" in s:
+            self._goal_curve(items, np.asarray(s["cable_goal"]))
         for _, kind, geom, col, extra in sorted(items, key=lambda i: -i[0]):
             if kind == "poly":
                 d.polygon(geom, fill=col, outline=extra if extra is not None else col)

@@ -10,7 +10,7 @@ module, its Rust module, and one line in each registry (:data:`MODULES` here, ``
 Examples:
     >>> import deltahands as dh
     >>> [t.name for t in dh.tasks.entries()]
-    ['cube', 'cap', 'cloth']
+    ['cube', 'cap', 'cloth', 'cable']
     >>> dh.tasks.default_config("cloth")["reward"]["fold"]
     10.0
 """
@@ -25,7 +25,7 @@ from . import _native
 from .errors import UnknownNameError
 
 #: The modules that define the shipped tasks, in the order the docs list them.
-MODULES = ("deltahands.envs.cube", "deltahands.envs.cap", "deltahands.envs.cloth")
+MODULES = ("deltahands.envs.cube", "deltahands.envs.cap", "deltahands.envs.cloth", "deltahands.envs.cable")
 
 #: Env arguments every task takes (besides ``hand``, ``task_config``, ``num_threads``,
 #: ``render_mode``): top-level fields of the common config.

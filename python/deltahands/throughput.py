@@ -244,10 +244,11 @@ def _table(task: str, secs: float, quick: bool, no_ppo: bool) -> dict:
             print(f"{n:>5} {th:>7} {r:>15.0f} {pl:>12.0f} {h:>17.0f} {c:>16.0f} {h / c:>13.0%}")
             rows.append({"envs": n, "threads": th, "random": r, "policy": pl, "hold": h, "ceiling": c})
     out: dict = {"rows": rows}
-    if task == "cloth":
-        cost = _native.cloth_substep_cost(resolve_hand("paper-9"), 16, 50 if quick else 200)
-        print(f"cloth: {cost * 1e6:.1f} us per substep of one 20 x 20 cloth on one thread (2.5 ms substeps, 20 per env step: {cost * 20 * 1e3:.2f} ms of cloth per env step)")
-        out["cloth_substep_s"] = cost
+    if task in ("cloth", "cable"):
+        cost = _native.substep_cost(task, resolve_hand("paper-9"), 16, 50 if quick else 200)
+        body = "one 20 x 20 cloth" if task == "cloth" else "one 40-particle cable"
+        print(f"{task}: {cost * 1e6:.1f} us per substep of {body} on one thread (2.5 ms substeps, 20 per env step: {cost * 20 * 1e3:.2f} ms of {task} per env step)")
+        out[f"{task}_substep_s"] = cost
     if not no_ppo:
         ppo, free = ppo_rates(64, 8_192 if quick else 65_536, task=task)
         env_share = (1 / ppo - 1 / free) / (1 / ppo)

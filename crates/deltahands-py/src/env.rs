@@ -566,21 +566,29 @@ fn physics_ceiling(
     .py()
 }
 
-/// Seconds per cloth substep of one default 20 x 20 cloth under resting fingertips, on one
-/// thread: the cloth scene's physics with its cloth minus without (see
-/// `deltahands.throughput`).
+/// Seconds per substep of a task's deformable body (the default 20 x 20 cloth, the default
+/// 40-particle cable) under resting fingertips, on one thread: the task's ceiling scene
+/// with the body minus without (see `deltahands.throughput`).
 #[pyfunction]
-#[pyo3(signature = (hand, num_worlds=16, control_steps=100))]
-fn cloth_substep_cost(
+#[pyo3(signature = (task, hand, num_worlds=16, control_steps=100))]
+fn substep_cost(
     py: Python<'_>,
+    task: &str,
     hand: &PyHandSpec,
     num_worlds: usize,
     control_steps: usize,
 ) -> PyResult<f64> {
+    let world = find(task).py()?.ceiling_world;
     let h = hand.hand.clone();
     let steps = (0.05 / deltahands_sim::Schedule::DEFAULT.dt).round() as usize;
     py.detach(|| {
-        deltahands_sim::batch::cloth_substep_cost(h, num_worlds.max(1), steps, control_steps.max(1))
+        deltahands_sim::batch::deformable_substep_cost(
+            h,
+            world,
+            num_worlds.max(1),
+            steps,
+            control_steps.max(1),
+        )
     })
     .py()
 }
@@ -593,6 +601,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(resolve_config, m)?)?;
     m.add_function(wrap_pyfunction!(time_limit, m)?)?;
     m.add_function(wrap_pyfunction!(physics_ceiling, m)?)?;
-    m.add_function(wrap_pyfunction!(cloth_substep_cost, m)?)?;
+    m.add_function(wrap_pyfunction!(substep_cost, m)?)?;
     Ok(())
 }

@@ -313,24 +313,32 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
-/// The cloth's share of the cloth scene's physics: the [`physics_ceiling`] of the cloth
-/// task's ceiling world with and without its cloth, as seconds per cloth substep on one
-/// thread (the difference of the two, per world and substep).
-pub fn cloth_substep_cost(
+/// A deformable body's share of its scene's physics: the physics of `world` (a task's
+/// [`Task::ceiling_world`] holding a cloth or a cable) with and without its deformable
+/// body, as seconds per substep of that body on one thread (the difference of the two,
+/// per world and substep).
+pub fn deformable_substep_cost(
     hand: Hand,
+    world: fn(&Hand) -> Result<World>,
     num_worlds: usize,
     steps_per_control: usize,
     control_steps: usize,
 ) -> Result<f64> {
-    use crate::tasks::cloth::ClothTask;
     let mut with = (0..num_worlds)
-        .map(|_| ClothTask::ceiling_world(&hand))
+        .map(|_| world(&hand))
         .collect::<Result<Vec<_>>>()?;
+    if !with[0].has_deformable() {
+        return Err(Error::argument(
+            "task",
+            "its scene has no deformable body; allowed: the tasks with a cloth or a cable",
+        ));
+    }
     let mut without = (0..num_worlds)
-        .map(|_| ClothTask::ceiling_world(&hand))
+        .map(|_| world(&hand))
         .collect::<Result<Vec<_>>>()?;
     for w in &mut without {
         w.set_cloth(None);
+        w.set_cable(None);
     }
     let time = |worlds: &mut Vec<World>| {
         let t = std::time::Instant::now();
@@ -339,10 +347,10 @@ pub fn cloth_substep_cost(
         }
         t.elapsed().as_secs_f64()
     };
-    let substeps_before = with[0].cloth().map_or(0, |c| c.substeps);
+    let substeps_before = with[0].deformable_substeps();
     let t_with = time(&mut with);
     let t_without = time(&mut without);
-    let substeps = with[0].cloth().map_or(0, |c| c.substeps) - substeps_before;
+    let substeps = with[0].deformable_substeps() - substeps_before;
     Ok((t_with - t_without).max(0.0) / (num_worlds as f64 * substeps.max(1) as f64))
 }
 

@@ -47,6 +47,18 @@ pub use crate::xpbd::{Attachment, TipMotion, V};
 /// links keep them apart).
 const SELF_SKIP: usize = 2;
 
+/// The largest particle speed, m/s ([`crate::xpbd::Surface::max_speed`]): ten times the
+/// wrist's top speed, and above a free fall from the palm's height.
+pub const MAX_SPEED: f32 = 1.0;
+
+/// A link between neighbours stretched by more than this (relative) means the solver
+/// has failed: the world stops with a physics error. A dragged cable stretches by under
+/// 5%; a fingertip pressed down across the cable can sit between two particles (the
+/// collisions are the particles', not the links'), which stretches their link to at most
+/// the tip's diameter plus the cable's, about 19 mm or 3.8 times the rest length, until
+/// the tip leaves; beyond that the solve has failed.
+pub const TORN_STRETCH: f64 = 4.0;
+
 /// The cable's parameters; every field has its unit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -120,6 +132,8 @@ impl CableSpec {
             pinch_force: self.pinch_force,
             pinch_reach: self.pinch_reach,
             pin_held: true,
+            max_speed: Some(MAX_SPEED),
+            strict_table: true,
         }
     }
 }
@@ -286,6 +300,15 @@ impl Material for Chain<'_> {
         for k in (0..first).rev() {
             pull(p, k + 1, k);
         }
+    }
+
+    fn along(&self, p: &[V], i: usize) -> Option<V> {
+        let n = p.len();
+        let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+        let t = p[b] - p[a];
+        let t = V::new(t.x, t.y, 0.0);
+        let l = t.norm();
+        (l > 1e-9).then(|| t / l)
     }
 
     fn self_contacts(&mut self, p: &mut [V], x: &[V], held: &[bool]) {

@@ -109,6 +109,8 @@ impl ClothSpec {
             pinch_force: self.pinch_force,
             pinch_reach: self.pinch_reach,
             pin_held: false,
+            max_speed: None,
+            strict_table: false,
         }
     }
 }

@@ -80,6 +80,23 @@ pub struct Surface {
     /// only), so tension reaches a pinch within the substep; the cloth keeps the form its
     /// scripted fold was tuned on, where both ends of every link move.
     pub pin_held: bool,
+    /// Largest particle speed after a substep, m/s (None: no bound). The fingertip
+    /// contacts are projections, one tip after another: a particle caught in a gap
+    /// narrower than itself between two tips (and the table) is pushed back and forth
+    /// within the substep, and the velocity update turns those pushes into speed that
+    /// feeds on itself. The cable bounds it (the cloth's scripted folds were tuned
+    /// without a bound, which none of them reaches; see docs/cable.md).
+    pub max_speed: Option<f32>,
+    /// The table bounds every particle, held ones too (an anchor below the table is
+    /// lifted onto it), and a fingertip pushes a particle out to the nearest point that is
+    /// outside the tip and above the table, across the body (sideways along the table
+    /// when the tip presses it down), instead of along the tip's normal and then back up
+    /// by the table. Without it a particle under a tip coming down onto the table is
+    /// pushed down and lifted back each substep, stays inside the tip, and its links tear
+    /// when it escapes; and a held particle that slips sinks through the table. The cable
+    /// uses it; the cloth, whose scripted folds were tuned without it, does not
+    /// (docs/cable.md).
+    pub strict_table: bool,
 }
 
 /// A distance link between two particles: rest length (m) and XPBD compliance (m/N).
@@ -118,6 +135,12 @@ pub(crate) trait Material {
     /// with the tips and the table: `p` the predicted positions, `x` those at the start
     /// of the substep, `held` the particles the tips hold.
     fn self_contacts(&mut self, _p: &mut [V], _x: &[V], _held: &[bool]) {}
+    /// The body's direction at particle `i` in the table's plane (unit), if it has one:
+    /// a tip pressing it onto the table rolls it out across this direction
+    /// ([`Surface::strict_table`]).
+    fn along(&self, _p: &[V], _i: usize) -> Option<V> {
+        None
+    }
 }
 
 /// Compliance of an attachment, m/N: stiff, so a pinched particle follows its tip.
@@ -432,7 +455,11 @@ impl Particles {
             let limit_s = (s.tip_friction[0] * n / count[a.tip] as f64) as f32;
             let limit_k = (s.tip_friction[1] * n / count[a.tip] as f64) as f32;
             let i = a.particle as usize;
-            let target = centre(t, t1) + a.offset;
+            let mut target = centre(t, t1) + a.offset;
+            if s.strict_table && target.z < s.radius {
+                target.z = s.radius;
+                a.offset = target - centre(t, t1);
+            }
             let d = self.p[i] - target;
             let dl = 1.0 / (w + ATTACH_COMPLIANCE / h2);
             // The force the full correction needs (lambda / h^2).
@@ -442,6 +469,9 @@ impl Particles {
                 // with the particle.
                 let frac = limit_k / force;
                 self.p[i] -= d * frac;
+                if s.strict_table {
+                    self.p[i].z = self.p[i].z.max(s.radius);
+                }
                 a.offset = self.p[i] - centre(t, t1);
                 self.held_force[a.tip] += limit_k as f64;
             } else {
@@ -481,8 +511,55 @@ impl Particles {
                 let dist2 = d.norm_squared();
                 if dist2 < rad * rad && dist2 > 1e-18 {
                     let dist = dist2.sqrt();
-                    let nrm = d / dist;
-                    let pen = rad - dist;
+                    let mut nrm = d / dist;
+                    let mut pen = rad - dist;
+                    let out = self.p[i] + nrm * pen;
+                    if s.strict_table && out.z < r {
+                        // The nearest allowed point is on the circle where the tip (grown
+                        // by the particle's radius) cuts the plane z = r.
+                        let dz = r - c1.z;
+                        let rho = (rad * rad - dz * dz).max(0.0).sqrt();
+                        // Across the body (a cable rolls out from under a tip sideways, all
+                        // its particles there to the same side), on the side the particle
+                        // was at the substep's start (a tip moving across the body pushes
+                        // it ahead instead of letting it through) unless that is more than
+                        // a diameter away (then the side it is on now), else straight out.
+                        let along = m.along(&self.p, i);
+                        let q = V::new(d.x, d.y, 0.0);
+                        let across = |v: V| {
+                            let mut flat = V::new(v.x, v.y, 0.0);
+                            if let Some(t) = along {
+                                flat -= t * t.dot(&flat);
+                            }
+                            let fl = flat.norm();
+                            if fl > 1e-6 {
+                                flat / fl
+                            } else if let Some(t) = along {
+                                V::new(-t.y, t.x, 0.0)
+                            } else {
+                                V::x()
+                            }
+                        };
+                        // From the particle's place on the table along `dir` to the
+                        // circle of radius rho about the tip's foot.
+                        let exit = |dir: V| {
+                            let b = q.dot(&dir);
+                            -b + (b * b - q.norm_squared() + rho * rho).max(0.0).sqrt()
+                        };
+                        let mut dir = across(self.x[i] - c0);
+                        let mut s_out = exit(dir);
+                        if s_out > 2.0 * r {
+                            dir = across(d);
+                            s_out = exit(dir);
+                        }
+                        let to = V::new(self.p[i].x, self.p[i].y, r) + dir * s_out;
+                        let step = to - self.p[i];
+                        pen = step.norm();
+                        if pen < 1e-12 {
+                            continue;
+                        }
+                        nrm = step / pen;
+                    }
                     self.p[i] += nrm * pen;
                     let surf = c1 - c0;
                     let rel = (self.p[i] - self.x[i]) - surf;
@@ -499,10 +576,61 @@ impl Particles {
                 friction(&mut self.p[i], tan, pen, s.table_friction);
             }
         }
+        if s.strict_table && !self.attachments.is_empty() {
+            self.pull_through(tips, t1);
+        }
         let inv_h = 1.0 / h;
         for ((x, v), p) in self.x.iter_mut().zip(self.v.iter_mut()).zip(&self.p) {
             *v = (p - *x) * inv_h;
             *x = *p;
+        }
+        if let Some(max) = s.max_speed {
+            for v in &mut self.v {
+                let s2 = v.norm_squared();
+                if s2 > max * max {
+                    *v *= max / s2.sqrt();
+                }
+            }
+        }
+    }
+}
+
+impl Particles {
+    /// A fingertip pushing the free part of a body away from a hold (the contacts come
+    /// after the link solve, and a held particle does not move in it) would stretch the
+    /// link out of the hold without bound; with [`Surface::strict_table`] the hold gives
+    /// instead: a held particle whose link to a free one is longer than taut moves toward
+    /// it by the excess, and its anchor with it (the body is pulled through the pinch).
+    fn pull_through(&mut self, tips: &[TipMotion], t1: f64) {
+        let held = &self.held_mask;
+        let mut moved = false;
+        for pass in 0..2 {
+            for k in 0..self.links.len() {
+                let l = self.links[if pass == 0 {
+                    k
+                } else {
+                    self.links.len() - 1 - k
+                }];
+                let (a, b) = (l.a as usize, l.b as usize);
+                if held[a] == held[b] {
+                    continue;
+                }
+                let (h, f) = if held[a] { (a, b) } else { (b, a) };
+                let d = self.p[f] - self.p[h];
+                let len = d.norm();
+                let max = l.rest * (1.0 + TAUT);
+                if len > max {
+                    self.p[h] += d * ((len - max) / len);
+                    moved = true;
+                }
+            }
+        }
+        if moved {
+            for a in &mut self.attachments {
+                let t = &tips[a.tip];
+                let c = (t.start + (t.end - t.start) * t1).cast::<f32>();
+                a.offset = self.p[a.particle as usize] - c;
+            }
         }
     }
 }

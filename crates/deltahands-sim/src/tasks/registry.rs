@@ -5,7 +5,7 @@ use deltahands_core::{Error, Hand, Result};
 use serde_json::Value as Json;
 
 use super::env::time_limit;
-use super::{cap::CapTask, cloth::ClothTask, cube::CubeTask};
+use super::{cable::CableTask, cap::CapTask, cloth::ClothTask, cube::CubeTask};
 use super::{Drawable, Task, TaskConfig, TaskInfo, Term, Value};
 use crate::batch::{Autoreset, BatchEnv};
 use crate::World;
@@ -53,6 +53,7 @@ pub static TASKS: &[TaskEntry] = &[
     entry::<CubeTask>(),
     entry::<CapTask>(),
     entry::<ClothTask>(),
+    entry::<CableTask>(),
 ];
 
 /// The task named `name` (short name or Gymnasium id).

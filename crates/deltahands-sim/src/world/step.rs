@@ -209,6 +209,28 @@ impl World {
     }
 
     fn check(&mut self) {
+        self.find_error();
+        if let Some(e) = &self.s.error {
+            if std::env::var_os("DELTAHANDS_LOG_PHYSICS_ERRORS").is_some() {
+                let detail = self.s.cable.as_ref().map(|c| {
+                    let x = c.positions();
+                    let rest = c.spec.spacing() as f32;
+                    let (i, e) = (0..x.len() - 1)
+                        .map(|i| (i, (x[i + 1] - x[i]).norm() / rest - 1.0))
+                        .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+                    let held: Vec<(u32, usize)> =
+                        c.attachments().iter().map(|a| (a.particle, a.tip)).collect();
+                    format!(" (longest link {i}: +{:.0}%; held (particle, tip): {held:?}; particles {:?} {:?})", 100.0 * e, x[i], x[i + 1])
+                });
+                eprintln!(
+                    "deltahands physics error: {e}{}",
+                    detail.unwrap_or_default()
+                );
+            }
+        }
+    }
+
+    fn find_error(&mut self) {
         if !self.pipeline.quarantine().is_empty() {
             self.s.error = Some("rapier quarantined a body whose state went non-finite".into());
             return;
@@ -224,6 +246,15 @@ impl World {
         if let Some(c) = &self.s.cable {
             if !c.is_finite() {
                 self.s.error = Some("non-finite cable state".into());
+                return;
+            }
+            let (stretch, _) = c.stretch();
+            if stretch > crate::cable::TORN_STRETCH {
+                self.s.error = Some(format!(
+                    "cable torn: a link stretched by {:.0}% (the solver's limit is {:.0}%)",
+                    100.0 * stretch,
+                    100.0 * crate::cable::TORN_STRETCH
+                ));
                 return;
             }
         }

@@ -1,0 +1,1 @@
+../../python/deltahands/configs/cable_arrange.yaml
