@@ -200,10 +200,10 @@ def test_suite_changes_are_not_silently_reused(tmp_path):
 def test_paper_suite_plan_and_skips(tmp_path):
     suite = load_suite(PAPER)
     names = {t["task"]: t for t in suite["tasks"]}
-    assert set(names) == {"cube", "cap", "cloth"}
-    for t, steps in [("cube", 1_000_000), ("cap", 1_000_000), ("cloth", 500_000)]:
+    assert set(names) == {"cube", "cap", "cloth", "cable"}
+    for t, steps in [("cube", 1_000_000), ("cap", 1_000_000), ("cloth", 500_000), ("cable", 1_000_000)]:
         assert names[t]["timesteps"] >= steps
-        assert [s["name"] for s in names[t]["action_spaces"]] == ["paper-12", "paper-9", "paper-5", "synergy:square" if t == "cloth" else "synergy:circle"]
+        assert [s["name"] for s in names[t]["action_spaces"]] == ["paper-12", "paper-9", "paper-5", "synergy:square" if t in ("cloth", "cable") else "synergy:circle"]
     assert len(suite["seeds"]) >= 3
     p = plan(suite, str(tmp_path), tasks=["cube", "cap"])
     assert len(p.runs) == 2 * 4 * 3 and not p.skipped
