@@ -240,3 +240,7 @@ def test_a_caller_s_own_limit_on_the_default_level_does_not_warn():
         warnings.simplefilter("error", UserWarning)
         warnings.filterwarnings("ignore", message=".*(Gym|np.bool8).*")
         gym.make("DeltaHands/ClothFold-v0", max_episode_steps=300).reset(seed=0)
+        # A level argument equal to its default is the default level; a caller's own
+        # limit on a harder level is theirs.
+        gym.make("DeltaHands/ClothFold-v0", folds=1).reset(seed=0)
+        gym.make("DeltaHands/ClothFold-v0", folds=2, max_episode_steps=400).reset(seed=0)

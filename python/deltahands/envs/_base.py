@@ -26,11 +26,13 @@ NO_LIMIT = 2**31 - 1
 def _warn_level_limit(entry, kwargs: dict, limit: int) -> None:
     """Warn when the registered time limit (the default level's, applied by gymnasium's
     make and make_vec) cuts short the level that the env arguments chose."""
-    if not any(k in kwargs for k in entry.arguments):
+    defaults = entry.defaults()
+    if not any(k in kwargs and kwargs[k] != defaults.get(k) for k in entry.arguments):
         return  # the default level: the limit is the registered one or the caller's own
+    if limit != entry.time_limit():
+        return  # not the registered limit: the caller's own max_episode_steps
     own = entry.level_time_limit(kwargs)
     if own != limit:
-        defaults = entry.defaults()
         args = ", ".join(f"{k}={kwargs[k]!r}" for k in entry.arguments if k in kwargs and kwargs[k] != defaults.get(k))
         warnings.warn(f"{entry.id} with {args}: the time limit is the registered {limit} steps (the default level's); this level's own is {own} (deltahands.tasks.get({entry.name!r}).time_limit({args})); pass max_episode_steps={own} to use it", stacklevel=3)
 
