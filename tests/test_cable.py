@@ -18,12 +18,11 @@ def _particles(env):
     return np.asarray(env.unwrapped.task_state()["particles"])
 
 
-def test_scripted_straightening_reaches_08_in_at_least_6_of_10_seeds():
-    # Measured on 100 seeds (1000 to 1099) in docs/cable.md. The issue asks for 7 of 10
-    # (80% over 100 seeds); the gait does not reach that yet, and this bound is what it
-    # does reach on these seeds, so a regression fails.
-    r = evaluate_cable_scripted("paper-9", episodes=10, seed=1000, max_episode_steps=dh.tasks.get("cable").time_limit())
-    assert r["success"] >= 0.6, r
+def test_scripted_straightening_reaches_08_in_at_least_7_of_10_seeds():
+    # Measured on 100 seeds (1000 to 1099): 87% (docs/cable.md); 8 of these 10.
+    r = evaluate_cable_scripted("paper-9", episodes=10, seed=1000)
+    assert r["success"] >= 0.7, r
+    assert r["max_steps"] <= dh.tasks.get("cable").time_limit(), r
 
 
 @pytest.mark.parametrize("start", ["s", "hook", "u"])

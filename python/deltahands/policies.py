@@ -396,7 +396,7 @@ class CableScriptedPolicy:
 
     PHASES = ("approach", "descend", "close", "carry", "lower", "open", "rise", "done")
 
-    def __init__(self, env, grab=2, gap=0.006, squeeze=0.006, sep=0.036, low=0.0005, lift=0.012, high=0.02, hz=0.060, speed=0.004, reach=0.96, taut=0.96, box=0.115, drags=4, stop=0.85, close_steps=12, commands: str | None = None):
+    def __init__(self, env, grab=1, gap=0.006, squeeze=0.006, sep=0.036, low=0.0005, lift=0.012, high=0.02, hz=0.060, speed=0.004, reach=0.96, taut=0.96, box=0.115, drags=7, stop=0.85, close_steps=12, replan=False, commands: str | None = None):
         u = env.unwrapped
         self.env = u
         self.hand = u.hand
@@ -416,7 +416,7 @@ class CableScriptedPolicy:
             raise ValueError("CableScriptedPolicy needs control='actuators' and wrist_yaw=False")
         if u._kwargs.get("goal", "straight") != "straight":
             raise ValueError("CableScriptedPolicy straightens the cable: it needs goal='straight'")
-        self.k = dict(grab=grab, gap=gap, squeeze=squeeze, sep=sep, low=low, lift=lift, high=high, hz=hz, speed=speed, reach=reach, taut=taut, box=box, drags=drags, stop=stop, close_steps=close_steps)
+        self.k = dict(grab=grab, gap=gap, squeeze=squeeze, sep=sep, low=low, lift=lift, high=high, hz=hz, speed=speed, reach=reach, taut=taut, box=box, drags=drags, stop=stop, close_steps=close_steps, replan=replan)
         self.reset()
 
     def reset(self):
@@ -444,7 +444,7 @@ class CableScriptedPolicy:
         x = self._cable(obs)
         n = len(x)
         L = self.env.task_state()["length"]
-        if self.goals is None:
+        if self.goals is None or (self.k["replan"] and self.drag % 2 == 0):
             self.goals = self._goals(x, L)
             d0 = np.linalg.norm(x[0, :2] - self.goals[0][:2])
             d1 = np.linalg.norm(x[-1, :2] - self.goals[n - 1][:2])

@@ -91,9 +91,10 @@ def soak_task(task: str, steps: int, out: str, num_envs: int = 64, num_threads: 
 
 def table(out: str) -> str:
     """The Markdown table of every task soaked into `out`: env steps, episodes, physics
-    errors and their rate per million episodes, memory after the first block and its largest
-    growth since within one process, and throughput (first and last block)."""
-    rows = ["| task | env steps | episodes | physics errors | per million episodes | memory after warm-up (MB) | growth since (MB) | env steps/s, first / last block |", "|---|---|---|---|---|---|---|---|"]
+    errors and their rate per million episodes, memory after the first block, its largest
+    rise since and its change at the end within one process (the largest over processes),
+    and throughput (first and last block)."""
+    rows = ["| task | env steps | episodes | physics errors | per million episodes | memory after warm-up (MB) | largest rise since (MB) | change at the end (MB) | env steps/s, first / last block |", "|---|---|---|---|---|---|---|---|---|"]
     for name in sorted(f[:-6] for f in os.listdir(out) if f.endswith(".jsonl")):
         lines = _done(os.path.join(out, f"{name}.jsonl"))
         if not lines:
@@ -106,8 +107,9 @@ def table(out: str) -> str:
             segs.setdefault(line["segment"], []).append(line["rss_mb"])
         warm = lines[0]["rss_mb"]
         growth = max(max(r) - r[0] for r in segs.values())
+        end = max(r[-1] - r[0] for r in segs.values())
         rate = 1e6 * err / eps if eps else float("nan")
-        rows.append(f"| {name} | {lines[-1]['env_steps']:,} | {eps:,} | {err} | {rate:.1f} | {warm:.1f} | {growth:+.1f} | {lines[0]['env_steps_per_s']:,.0f} / {lines[-1]['env_steps_per_s']:,.0f} |")
+        rows.append(f"| {name} | {lines[-1]['env_steps']:,} | {eps:,} | {err} | {rate:.1f} | {warm:.1f} | {growth:+.1f} | {end:+.1f} | {lines[0]['env_steps_per_s']:,.0f} / {lines[-1]['env_steps_per_s']:,.0f} |")
     return "\n".join(rows)
 
 

@@ -1,7 +1,7 @@
 //! The XPBD cable: a straight cable at rest stays straight and keeps its length; a pinched
 //! end dragged across the table drags the cable; a loop pulled tight does not pass through
 //! itself (and does without self-collision); nothing is caught from a distance; a
-//! non-finite cable stops the world with a physics error; the per-episode draws stay in
+//! non-finite or torn cable stops the world with a physics error; the per-episode draws stay in
 //! their ranges, repeat with the seed, and every drawn cable lies still and straight.
 
 use deltahands_sim::cable::{Cable, CableRanges, CableSpec, TipMotion};
@@ -313,6 +313,36 @@ fn a_non_finite_cable_stops_the_world_with_a_physics_error() {
     w.steps(1);
     assert!(
         w.physics_error().is_some_and(|e| e.contains("cable")),
+        "{:?}",
+        w.physics_error()
+    );
+}
+
+#[test]
+fn a_torn_cable_stops_the_world_with_a_physics_error() {
+    use deltahands_sim::{SceneSpec, World};
+    let hand = deltahands_core::preset_hand("paper-9").unwrap();
+    let scene = SceneSpec {
+        table: Some(Default::default()),
+        objects: Vec::new(),
+        thread: None,
+    };
+    let mut w = World::new(hand, &scene, Default::default()).unwrap();
+    let spec = CableSpec::default();
+    // Particles 20 onward 200 rest lengths (1 m) beyond where they belong, as a solver
+    // gone wrong would leave them: one physics step's link passes spread the gap over a
+    // few links only, each far past anything a fingertip stretches it to (about 3.8 rest
+    // lengths).
+    let pts: Vec<Vector3<f64>> = (0..spec.n)
+        .map(|i| {
+            let gap = if i >= 20 { 200.0 } else { 0.0 };
+            Vector3::new((i as f64 + gap) * spec.spacing() - 0.1, 0.0, spec.radius)
+        })
+        .collect();
+    w.set_cable(Some(Cable::new(spec, &pts)));
+    w.steps(1);
+    assert!(
+        w.physics_error().is_some_and(|e| e.contains("cable torn")),
         "{:?}",
         w.physics_error()
     );

@@ -77,8 +77,8 @@ DOC = """
     ## Episode End
     Terminated with `info["is_success"]` when the normalised performance is at least 0.8
     and no fingertip holds the cable (arranged and let go). Truncated at the time limit
-    (also when that step terminates): 600 steps (30 s), 1.5 times what the scripted
-    straightening needs (the slowest success of 100 seeds, 400 steps; 177 on average). A physics error (non-finite cable or
+    (also when that step terminates): 843 steps (42 s), 1.5 times what the scripted
+    straightening needs (the slowest success of 100 seeds, 562 steps; 193 on average). A physics error (non-finite cable or
     body state, a body escaping) truncates the episode with zero reward and
     `info["physics_error"]`. The info also has `normalized_performance`, `end_to_end` (m),
     `goal_error` (m: `L - e` for `straight`, the mean particle distance to the goal for
@@ -92,7 +92,7 @@ DOC = """
     - `privileged` (default `True`): include the privileged observation terms.
     - `start` (default `"loose"`): `"loose"`, `"s"`, `"hook"`, `"u"` or `"loop"`.
     - `goal` (default `"straight"`): `"straight"` or `"shape"`.
-    - `max_episode_steps` (default `None`: 600).
+    - `max_episode_steps` (default `None`: 843).
     - `task_config` (default `None`): a dict that overrides any field of the task's config,
       `deltahands.tasks.default_config("cable")` (reward weights, the cable's
       randomisation ranges, its particles, radius, substeps and pinch model, keypoints,

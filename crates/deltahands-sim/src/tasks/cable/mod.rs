@@ -112,9 +112,9 @@ pub type CableConfig = TaskConfig<CableParams>;
 pub type CableEnv = TaskEnv<CableTask>;
 
 /// Control steps the scripted straightening needs: the slowest success of 100 seeded
-/// episodes (paper-9, seeds 1000 to 1099: 177 on average, 400 at most; docs/cable.md).
+/// episodes (paper-9, seeds 1000 to 1099: 193 on average, 562 at most; docs/cable.md).
 /// The default time limit is 1.5 times it.
-pub const SCRIPTED_STEPS: f64 = 400.0;
+pub const SCRIPTED_STEPS: f64 = 562.0;
 
 /// How far the wrist may carry the palm from home: x and y, m each way (a straight cable
 /// is 0.18 to 0.22 m long: the hand must reach both its ends wherever it lies); z down and
