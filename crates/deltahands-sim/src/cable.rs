@@ -458,6 +458,17 @@ impl Cable {
         (x[x.len() - 1] - x[0]).norm() as f64
     }
 
+    /// Largest relative stretch of any link between neighbours, held ones included (an
+    /// upper bound of [`Cable::stretch`]'s, without its allocation: the world checks it
+    /// every physics step).
+    pub fn max_link_stretch(&self) -> f64 {
+        let rest = self.spec.spacing() as f32;
+        self.positions()
+            .windows(2)
+            .map(|w| ((w[1] - w[0]).norm() - rest) / rest)
+            .fold(0.0f32, f32::max) as f64
+    }
+
     /// Largest and mean relative stretch of the links between neighbours,
     /// `max(0, l - rest) / rest`, leaving out those inside a pinch (both ends held: the
     /// pinch keeps them as it caught them, squashed between the tips).

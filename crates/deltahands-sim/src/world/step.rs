@@ -248,7 +248,10 @@ impl World {
                 self.s.error = Some("non-finite cable state".into());
                 return;
             }
-            let (stretch, _) = c.stretch();
+            // The allocation-free bound first (it counts pinched links too, which a pinch
+            // only squashes); the exact figure only when it is exceeded.
+            let torn = c.max_link_stretch() > crate::cable::TORN_STRETCH;
+            let stretch = if torn { c.stretch().0 } else { 0.0 };
             if stretch > crate::cable::TORN_STRETCH {
                 self.s.error = Some(format!(
                     "cable torn: a link stretched by {:.0}% (the solver's limit is {:.0}%)",
