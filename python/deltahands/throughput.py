@@ -120,7 +120,9 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000, task: str = "cube"):
 
 PROBE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_probe.py")
 #: The probe's figures, in the order the comparison prints them.
-FIGURES = ("random_64", "policy_64", "random_64_one_thread", "scaling", "single_gym_make", "ceiling_64")
+#: The probe's figures: env steps/s, but `scaling` (a ratio) and the two single-env step
+#: times in us (`python_overhead_us`, lower is better, and `single_native_us`).
+FIGURES = ("random_64", "policy_64", "random_64_one_thread", "scaling", "single_gym_make", "python_overhead_us", "single_native_us", "ceiling_64")
 
 
 def run_probe(python: str, task: str, seconds: float) -> dict:
@@ -170,7 +172,7 @@ def compare(current: dict, baseline: dict) -> str:
             if not a or not b:
                 continue
             ma, mb = statistics.median(a), statistics.median(b)
-            fmt = "{:.2f}" if f == "scaling" else "{:,.0f}"
+            fmt = "{:.2f}" if f == "scaling" else "{:.1f}" if f.endswith("_us") else "{:,.0f}"
             rows.append(f"| {task} | {f} | {fmt.format(ma)} | {fmt.format(mb)} | {ma / mb:.2f}x |")
     return "\n".join(rows)
 

@@ -10,7 +10,7 @@ use deltahands_sim::batch::Autoreset;
 use deltahands_sim::tasks::registry::{find, AnyBatch, StepColumns, TaskEntry, TASKS};
 use deltahands_sim::tasks::Drawable;
 use deltahands_sim::World;
-use numpy::{PyArrayDyn, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArrayDyn, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use serde_json::Value as Json;
@@ -464,6 +464,73 @@ impl PyBatch {
             .to_vec();
         let s = self.detached(py, "step", |b| b.step(&a))?;
         self.step_arrays(py, s)
+    }
+
+    /// The single env's step (a batch of one): `action` float32 (act_dim,), checked
+    /// finite and clipped to [-1, 1] here. Returns (obs, reward, terminated, truncated,
+    /// info, final_obs) with Python scalars and a dict of them (the terminal step's when
+    /// the episode ended), so that a step makes no array but its observations;
+    /// `final_obs` is None unless the episode ended (then `obs` is the next episode's
+    /// first, the batch's same-step autoreset).
+    #[allow(clippy::type_complexity)]
+    fn step_one<'py>(
+        &self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArrayDyn<f32>>,
+        f64,
+        bool,
+        bool,
+        Bound<'py, PyDict>,
+        Option<Bound<'py, PyArrayDyn<f32>>>,
+    )> {
+        if self.n != 1 {
+            return Err(argument(
+                "step_one",
+                format!("only for a batch of one env, this one has {}", self.n),
+            ));
+        }
+        if action.shape() != [self.act_dim] {
+            return Err(argument(
+                "actions",
+                format!(
+                    "expected shape ({},), got {:?}",
+                    self.act_dim,
+                    action.shape()
+                ),
+            ));
+        }
+        let a = action
+            .as_slice()
+            .map_err(|_| argument("actions", "must be C-contiguous"))?;
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(argument("actions", "values must be finite (no NaN or inf)"));
+        }
+        let a: Vec<f32> = a.iter().map(|v| v.clamp(-1.0, 1.0)).collect();
+        let s = self.detached(py, "step", |b| b.step(&a))?;
+        let done = s.terminated[0] || s.truncated[0];
+        let (flags, values) = if done {
+            (&s.final_flags, &s.final_values)
+        } else {
+            (&s.flags, &s.values)
+        };
+        let info = PyDict::new(py);
+        for (name, col) in self.flags.iter().zip(flags) {
+            info.set_item(name, col[0])?;
+        }
+        for (name, col) in self.values.iter().zip(values) {
+            info.set_item(name, col[0])?;
+        }
+        let final_obs = done.then(|| out(py, &[self.obs_dim], &[], s.final_obs));
+        Ok((
+            out(py, &[self.obs_dim], &[], s.obs),
+            f64::from(s.reward[0]),
+            s.terminated[0],
+            s.truncated[0],
+            info,
+            final_obs,
+        ))
     }
 
     /// Task state of env i for scripted policies, a dict (see the task's docstring).

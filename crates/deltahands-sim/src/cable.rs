@@ -441,7 +441,12 @@ impl Cable {
     }
     /// Particles held by each of `tips` fingertips.
     pub fn held_per_tip(&self, tips: usize) -> Vec<usize> {
-        self.body.held_per_tip(tips)
+        self.body.held_per_tip()[..tips].to_vec()
+    }
+    /// The same for every fingertip a hand can have, without allocating (0 past the
+    /// hand's fingers).
+    pub fn held_counts(&self) -> [usize; deltahands_core::hand::MAX_FINGERS] {
+        self.body.held_per_tip()
     }
     /// Force carried by tip k's attachments in the last substep, N.
     pub fn held_force(&self, k: usize) -> f64 {
@@ -474,16 +479,14 @@ impl Cable {
     /// pinch keeps them as it caught them, squashed between the tips).
     pub fn stretch(&self) -> (f64, f64) {
         let x = self.positions();
-        let mut held = vec![false; x.len()];
-        for a in self.attachments() {
-            held[a.particle as usize] = true;
-        }
+        // A scan of the few attachments rather than a mask: this runs every env step.
+        let held = |i: usize| self.attachments().iter().any(|a| a.particle as usize == i);
         let rest = self.spec.spacing() as f32;
         let mut max: f64 = 0.0;
         let mut sum = 0.0;
         let mut count = 0;
         for (i, w) in x.windows(2).enumerate() {
-            if held[i] && held[i + 1] {
+            if held(i) && held(i + 1) {
                 continue;
             }
             let e = (((w[1] - w[0]).norm() - rest) / rest).max(0.0) as f64;

@@ -250,7 +250,12 @@ impl Cloth {
 
     /// Particles held by each of `tips` fingertips.
     pub fn held_per_tip(&self, tips: usize) -> Vec<usize> {
-        self.body.held_per_tip(tips)
+        self.body.held_per_tip()[..tips].to_vec()
+    }
+    /// The same for every fingertip a hand can have, without allocating (0 past the
+    /// hand's fingers).
+    pub fn held_counts(&self) -> [usize; deltahands_core::hand::MAX_FINGERS] {
+        self.body.held_per_tip()
     }
 
     /// Largest and mean relative stretch of the stretch links, `max(0, l - rest) / rest`

@@ -39,6 +39,7 @@
 //!   Nothing is caught from a distance: only particles within `pinch_reach` of a tip's
 //!   surface can attach.
 
+use deltahands_core::hand::MAX_FINGERS;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -222,13 +223,11 @@ impl Particles {
         self.held_force.get(k).copied().unwrap_or(0.0)
     }
 
-    /// Particles held by each of `tips` fingertips.
-    pub fn held_per_tip(&self, tips: usize) -> Vec<usize> {
-        let mut held = vec![0usize; tips];
+    /// Particles held by each fingertip (entries past the hand's fingers are 0).
+    pub fn held_per_tip(&self) -> [usize; MAX_FINGERS] {
+        let mut held = [0usize; MAX_FINGERS];
         for a in &self.attachments {
-            if a.tip < tips {
-                held[a.tip] += 1;
-            }
+            held[a.tip] += 1;
         }
         held
     }
@@ -291,10 +290,11 @@ impl Particles {
         if self.was_squeezed.len() != tips.len() {
             self.was_squeezed = vec![false; tips.len()];
         }
-        self.pair_squeezed = tips
-            .iter()
-            .map(|t| t.tip_force.is_some_and(|(_, f)| f > min))
-            .collect();
+        self.pair_squeezed.clear();
+        self.pair_squeezed.extend(
+            tips.iter()
+                .map(|t| t.tip_force.is_some_and(|(_, f)| f > min)),
+        );
         for (k, tip) in tips.iter().enumerate() {
             let now = squeezed(tip);
             let started = now && !self.was_squeezed[k];
@@ -404,7 +404,8 @@ impl Particles {
         for f in &mut self.held_force {
             *f = 0.0;
         }
-        let mut count = vec![0usize; tips.len()];
+        // Per tip, on the stack: the substep allocates nothing.
+        let mut count = [0usize; MAX_FINGERS];
         for a in &self.attachments {
             count[a.tip] += 1;
         }
@@ -414,7 +415,7 @@ impl Particles {
         let limit = |t: &TipMotion| {
             s.tip_friction[0] * t.table_force.max(t.tip_force.map_or(0.0, |(_, f)| f))
         };
-        let mut slipped = vec![false; tips.len()];
+        let mut slipped = [false; MAX_FINGERS];
         if self.attachments.len() > 1 {
             m.prepare_taut(&self.p);
         }
@@ -441,7 +442,7 @@ impl Particles {
                 }
             }
         }
-        for (k, sl) in slipped.iter().enumerate() {
+        for (k, sl) in slipped[..tips.len()].iter().enumerate() {
             if *sl {
                 self.held_force[k] = s.tip_friction[1]
                     * tips[k]
@@ -497,16 +498,17 @@ impl Particles {
         }
         let r = s.radius;
         m.self_contacts(&mut self.p, &self.x, &self.held_mask);
-        let spheres: Vec<(V, V, f32)> = tips
-            .iter()
-            .map(|t| (centre(t, t0), centre(t, t1), t.radius as f32 + r))
-            .collect();
+        let mut spheres = [(V::zeros(), V::zeros(), 0.0f32); MAX_FINGERS];
+        for (o, t) in spheres.iter_mut().zip(tips) {
+            *o = (centre(t, t0), centre(t, t1), t.radius as f32 + r);
+        }
+        let spheres = &spheres[..tips.len()];
         for i in 0..self.p.len() {
             if self.held_mask[i] {
                 continue;
             }
             // Fingertips: push out of the sphere, friction relative to its motion.
-            for &(c0, c1, rad) in &spheres {
+            for &(c0, c1, rad) in spheres {
                 let d = self.p[i] - c1;
                 let dist2 = d.norm_squared();
                 if dist2 < rad * rad && dist2 > 1e-18 {

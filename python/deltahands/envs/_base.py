@@ -246,14 +246,17 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         b = self._open()
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step() (neither a reset nor a set_state of this env has succeeded yet)")
-        a = as_actions(action, self.action_space.shape)[None, :]
-        obs, rew, term, trunc, final_obs, info, final_info, _ = b.step(a)
-        done = bool(term[0] or trunc[0])
-        src = final_info if done else info
-        out = {k: src[k][0].item() for k in self.info_keys}
-        self._pending = obs[0] if done else None
-        o = final_obs[0] if done else obs[0]
-        return o, float(rew[0]), bool(term[0]), bool(trunc[0]), out
+        # A float32 vector of the right shape goes straight to the native step, which
+        # checks it is finite and clips it as `as_actions` does; anything else is
+        # converted (or refused) here first.
+        if not (type(action) is np.ndarray and action.dtype == np.float32 and action.shape == self.action_space.shape):
+            action = as_actions(action, self.action_space.shape)
+        obs, rew, term, trunc, info, final_obs = b.step_one(action)
+        if final_obs is None:
+            self._pending = None
+            return obs, rew, term, trunc, info
+        self._pending = obs
+        return final_obs, rew, term, trunc, info
 
     def get_state(self) -> bytes:
         """Everything of this env that changes as it steps (world, task, generator, steps

@@ -443,12 +443,11 @@ impl Task for ClothTask {
         self.last_norm = norm;
         if !pinched {
             let n = cx.cfg.hand.num_fingers();
-            let tips: Vec<Vector3<f64>> = (0..n).map(|k| cx.world.tip_position(k)).collect();
             let gap: f64 = grasp_points(&cx.world)
                 .iter()
                 .map(|g| {
-                    tips.iter()
-                        .map(|t| (t - g).norm())
+                    (0..n)
+                        .map(|k| (cx.world.tip_position(k) - g).norm())
                         .fold(f64::INFINITY, f64::min)
                 })
                 .sum::<f64>()
@@ -484,7 +483,7 @@ impl Task for ClothTask {
             }
             Part::Privileged => {
                 w.term("held_particles");
-                for h in held_per_tip(c, cx.cfg.hand.num_fingers()) {
+                for &h in &held_per_tip(c)[..cx.cfg.hand.num_fingers()] {
                     w.put(h as f64);
                 }
                 let g = cx.cfg.task.particle_grid;
@@ -507,7 +506,7 @@ impl Task for ClothTask {
     fn state(&self, cx: &Cx<ClothParams>) -> Vec<(&'static str, Value)> {
         let w = &cx.world;
         let c = cloth(w);
-        let held = held_per_tip(c, w.hand().num_fingers());
+        let held = &held_per_tip(c)[..w.hand().num_fingers()];
         vec![
             (
                 "grasp_points",
@@ -578,8 +577,8 @@ fn cloth(w: &World) -> &Cloth {
     w.cloth().expect("the cloth task has a cloth")
 }
 
-fn held_per_tip(c: &Cloth, fingers: usize) -> Vec<usize> {
-    let mut held = vec![0usize; fingers];
+fn held_per_tip(c: &Cloth) -> [usize; deltahands_core::hand::MAX_FINGERS] {
+    let mut held = [0usize; deltahands_core::hand::MAX_FINGERS];
     for a in c.attachments() {
         held[a.tip] += 1;
     }

@@ -125,7 +125,6 @@ impl Driver {
         control_dt: f64,
         steps: usize,
     ) -> bool {
-        let hand = world.hand().clone();
         let hd = self.map.hand_dim();
         for (i, t) in self.target.iter_mut().enumerate() {
             let a = action[i] as f64;
@@ -134,8 +133,9 @@ impl Driver {
                 ActionMode::Delta => (*t + DELTA_SCALE * a).clamp(-1.0, 1.0),
             };
         }
-        self.prev_act.copy_from_slice(&world.actuator_positions());
-        self.map.actuators(&hand, &self.target, &mut self.act_buf);
+        self.prev_act.copy_from_slice(&world.actuator_array());
+        self.map
+            .actuators(world.hand(), &self.target, &mut self.act_buf);
         world.set_actuator_targets(&self.act_buf);
         if self.wrist {
             let v = Vector3::new(
@@ -173,7 +173,7 @@ impl Driver {
     pub fn travel(&self, world: &World) -> f64 {
         let stroke = world.hand().actuator_stroke();
         world
-            .actuator_positions()
+            .actuator_array()
             .iter()
             .zip(&self.prev_act)
             .zip(stroke)
@@ -185,9 +185,9 @@ impl Driver {
     /// (position, cos and sin of yaw) when the wrist moves.
     pub fn write_hand(&self, world: &World, w: &mut ObsWriter) {
         w.term("actuator_positions");
-        w.put_all(world.actuator_positions());
+        w.put_all(world.actuator_states().map(|(p, _)| p));
         w.term("actuator_targets");
-        w.put_all(world.actuator_targets());
+        w.put_all(world.actuator_states().map(|(_, t)| t));
         if self.wrist {
             w.term("palm_pose");
             let p = world.palm_pose();

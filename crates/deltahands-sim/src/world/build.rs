@@ -277,7 +277,9 @@ impl World {
             finger_isos,
             cap_push: Vector3::zeros(),
             hard_stops: 0,
+            fk_targets: [Vector3::zeros(); deltahands_core::hand::MAX_FINGERS],
         };
+        debug_assert!(m <= super::MAX_ACTUATORS);
         world.update_fingers();
         Ok(world)
     }

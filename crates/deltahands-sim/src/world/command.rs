@@ -23,7 +23,7 @@ impl World {
     /// fingertips at their FK poses at rest.
     pub fn place_actuators(&mut self, positions: &[f64]) {
         self.set_actuators_at(positions);
-        let a = self.actuator_positions();
+        let a = self.actuator_array();
         for k in 0..self.hand.num_fingers() {
             let pose = self.finger_frame(k) * Translation3::from(self.fk_local(k, &a));
             self.place_at_rest(self.h.tips[k], &pose);
@@ -57,7 +57,7 @@ impl World {
         self.s.palm = pose;
         self.s.palm_target = pose;
         self.s.bodies[self.h.palm].set_position(convert::pose(&pose), true);
-        let a = self.actuator_positions();
+        let a = self.actuator_array();
         self.place_actuators(&a);
     }
 

@@ -22,6 +22,7 @@ mod snapshot;
 mod step;
 mod thread_drive;
 
+use deltahands_core::hand::MAX_FINGERS;
 use deltahands_core::Hand;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
@@ -64,6 +65,27 @@ pub struct World {
     /// Physics steps in which the compliance's hard stop moved some fingertip back
     /// (a diagnostic of this world object; not part of the snapshot).
     hard_stops: u64,
+    /// Each finger's FK target (finger frame, m) as the last `update_fingers` computed it:
+    /// the actuators do not move again within the step, so the hard stop reuses it.
+    fk_targets: [Vector3<f64>; MAX_FINGERS],
+}
+
+/// At most three actuators drive each finger.
+pub(crate) const MAX_ACTUATORS: usize = 3 * MAX_FINGERS;
+
+/// The measured actuator positions on the stack, so that the step path does not
+/// allocate (m).
+#[derive(Clone, Copy)]
+pub(crate) struct ActuatorPositions {
+    v: [f64; MAX_ACTUATORS],
+    n: usize,
+}
+
+impl std::ops::Deref for ActuatorPositions {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.v[..self.n]
+    }
 }
 
 pub fn rpy_rotation(rpy: [f64; 3]) -> UnitQuaternion<f64> {
@@ -82,6 +104,17 @@ impl World {
     #[inline]
     fn finger_frame(&self, k: usize) -> Isometry3<f64> {
         self.s.palm * self.finger_isos[k]
+    }
+
+    pub(crate) fn actuator_array(&self) -> ActuatorPositions {
+        let mut v = [0.0; MAX_ACTUATORS];
+        for (o, a) in v.iter_mut().zip(&self.s.actuators) {
+            *o = a.position;
+        }
+        ActuatorPositions {
+            v,
+            n: self.s.actuators.len(),
+        }
     }
 
     fn fk_local(&self, k: usize, a: &[f64]) -> Vector3<f64> {

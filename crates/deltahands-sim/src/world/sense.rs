@@ -56,7 +56,7 @@ impl World {
     /// `FK(measured actuators)` with its sideways part capped at the buckling force, as
     /// the joint motors apply it (without their damping).
     pub fn tip_spring_force(&self, k: usize) -> Vector3<f64> {
-        let a = self.actuator_positions();
+        let a = self.actuator_array();
         let target = self.fk_local(k, &a);
         let p = self.platform_in_finger(k);
         let c = self.compliance(k);
@@ -110,6 +110,10 @@ impl World {
     pub fn actuator_targets(&self) -> Vec<f64> {
         self.s.actuators.iter().map(|a| a.target).collect()
     }
+    /// The actuator positions and targets without a vector (m): the step path's.
+    pub(crate) fn actuator_states(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.s.actuators.iter().map(|a| (a.position, a.target))
+    }
 
     /// Pose of fingertip body k (the platform) in the world.
     pub fn tip_body_pose(&self, k: usize) -> Isometry3<f64> {
@@ -126,7 +130,7 @@ impl World {
 
     /// Compliance deflection of finger k: platform minus FK target, finger frame, m.
     pub fn deflection(&self, k: usize) -> Vector3<f64> {
-        let a = self.actuator_positions();
+        let a = self.actuator_array();
         self.platform_in_finger(k) - self.fk_local(k, &a)
     }
 
@@ -176,7 +180,7 @@ impl World {
     /// three legs in the world (m).
     pub fn leg_points(&self, k: usize) -> [[Vector3<f64>; 2]; 3] {
         let g = self.hand.geometry(k);
-        let a = self.actuator_positions();
+        let a = self.actuator_array();
         let fa = self.hand.finger_actuation(k, &a);
         let base = self.finger_frame(k);
         let platform = self.tip_body_pose(k);

@@ -8,16 +8,18 @@ use rapier3d::prelude::*;
 use super::World;
 use crate::convert;
 use crate::xpbd::TipMotion;
+use deltahands_core::hand::MAX_FINGERS;
 
 impl World {
     /// Point each fingertip's joint motors at FK(measured actuators) with the compliance
     /// of that configuration.
     pub(super) fn update_fingers(&mut self) {
-        let a = self.actuator_positions();
+        let a = self.actuator_array();
         let zeta = self.params.compliance.damping_ratio;
         let mass = self.params.tip_mass;
         for k in 0..self.hand.num_fingers() {
             let target = self.fk_local(k, &a);
+            self.fk_targets[k] = target;
             let c = self.compliance(k);
             let joint = self
                 .s
@@ -49,7 +51,13 @@ impl World {
         let cur = self.s.palm;
         let tgt = self.s.palm_target;
         if cur == tgt {
-            self.s.bodies[self.h.palm].set_next_kinematic_position(convert::pose(&cur));
+            // A palm at rest already there is left alone: a mutable access marks it as
+            // modified for rapier's next step.
+            let pose = convert::pose(&cur);
+            let palm = &self.s.bodies[self.h.palm];
+            if *palm.next_position() != pose || *palm.position() != pose {
+                self.s.bodies[self.h.palm].set_next_kinematic_position(pose);
+            }
             return;
         }
         let dp = tgt.translation.vector - cur.translation.vector;
@@ -86,13 +94,24 @@ impl World {
         self.update_fingers();
         self.move_palm(dt);
         self.drive_thread();
-        let tip_starts: Vec<Vector3<f64>> = if self.has_deformable() {
-            (0..self.hand.num_fingers())
-                .map(|k| self.tip_position(k))
-                .collect()
+        // With a deformable body each fingertip's sweep over the step (on the stack: the
+        // step path does not allocate).
+        let n_motions = if self.has_deformable() {
+            self.hand.num_fingers()
         } else {
-            Vec::new()
+            0
         };
+        let radius = self.hand.spec().tip.radius;
+        let mut motions = [TipMotion {
+            start: Vector3::zeros(),
+            end: Vector3::zeros(),
+            radius,
+            table_force: 0.0,
+            tip_force: None,
+        }; MAX_FINGERS];
+        for (k, m) in motions[..n_motions].iter_mut().enumerate() {
+            m.start = self.tip_position(k);
+        }
         let gravity = Vector::new(0.0, 0.0, -self.params.gravity as f32);
         let s = &mut self.s;
         self.pipeline.step(
@@ -112,37 +131,33 @@ impl World {
         );
         s.time += dt;
         // External pushes (tests, experiments) last one step: rapier keeps user forces
-        // until they are reset.
+        // until they are reset. Only the pushed bodies: a mutable access marks a body as
+        // modified, which rapier then processes in its next step.
         for &b in self.h.tips.iter().chain(&self.h.objects) {
-            let body = &mut s.bodies[b];
-            body.reset_forces(false);
-            body.reset_torques(false);
+            let body = &s.bodies[b];
+            if body.user_force() != Vector::ZERO || body.user_torque() != AngVector::ZERO {
+                let body = &mut s.bodies[b];
+                body.reset_forces(false);
+                body.reset_torques(false);
+            }
         }
         self.hard_stop();
         self.track_thread(dt);
         // With a deformable body, the same pass over the tips' contacts gives each tip's
         // squeeze: its normal force against the table or another tip.
-        let radius = self.hand.spec().tip.radius;
-        let mut motions: Vec<TipMotion> = tip_starts
-            .iter()
-            .enumerate()
-            .map(|(k, &start)| TipMotion {
-                start,
-                end: self.tip_position(k),
-                radius,
-                table_force: 0.0,
-                tip_force: None,
-            })
-            .collect();
-        self.read_tip_contacts(dt, &mut motions);
+        let motions = &mut motions[..n_motions];
+        for (k, m) in motions.iter_mut().enumerate() {
+            m.end = self.tip_position(k);
+        }
+        self.read_tip_contacts(dt, motions);
         // The deformable bodies follow rapier's step: each fingertip sphere sweeps from where
         // it was to where it is now.
         let g = self.params.gravity;
         if let Some(cloth) = self.s.cloth.as_mut() {
-            cloth.step(dt, g, &motions);
+            cloth.step(dt, g, motions);
         }
         if let Some(cable) = self.s.cable.as_mut() {
-            cable.step(dt, g, &motions);
+            cable.step(dt, g, motions);
         }
         self.steps_since_sense += 1;
         self.check();
@@ -159,19 +174,19 @@ impl World {
     /// Within the bound it does nothing.
     fn hard_stop(&mut self) {
         let max = self.params.compliance.max_deflection;
-        let a = self.actuator_positions();
         let palm_v = convert::na(self.s.bodies[self.h.palm].linvel());
         let mut stopped = false;
         for k in 0..self.hand.num_fingers() {
             let frame = self.finger_frame(k);
-            let target = self.fk_local(k, &a);
-            let body = &mut self.s.bodies[self.h.tips[k]];
-            let w = convert::na(body.translation());
+            let target = self.fk_targets[k];
+            // Read-only first: a mutable access marks the body modified for rapier.
+            let w = convert::na(self.s.bodies[self.h.tips[k]].translation());
             let d = frame.inverse_transform_point(&w.into()).coords - target;
             if d.x.abs() <= max && d.y.abs() <= max {
                 continue;
             }
             stopped = true;
+            let body = &mut self.s.bodies[self.h.tips[k]];
             let mut v = frame
                 .rotation
                 .inverse_transform_vector(&(convert::na(body.linvel()) - palm_v));

@@ -426,7 +426,7 @@ impl Task for CableTask {
             }
             Part::Privileged => {
                 w.term("held_particles");
-                for h in c.held_per_tip(cx.cfg.hand.num_fingers()) {
+                for &h in &c.held_counts()[..cx.cfg.hand.num_fingers()] {
                     w.put(h as f64);
                 }
                 w.term("cable_particles");
@@ -456,7 +456,7 @@ impl Task for CableTask {
             (
                 "held",
                 Value::Ints(
-                    c.held_per_tip(w.hand().num_fingers())
+                    c.held_counts()[..w.hand().num_fingers()]
                         .iter()
                         .map(|&h| h as i64)
                         .collect(),
@@ -532,15 +532,13 @@ pub fn keypoint_indices(n: usize, k: usize) -> impl Iterator<Item = usize> {
 /// Distance from the nearer end of the cable to its nearest fingertip, m.
 fn reach_gap(w: &World) -> f64 {
     let x = cable(w).positions();
-    let tips: Vec<Vector3<f64>> = (0..w.hand().num_fingers())
-        .map(|k| w.tip_position(k))
-        .collect();
+    let n = w.hand().num_fingers();
     [x[0], x[x.len() - 1]]
         .iter()
         .map(|e| {
             let e = e.cast::<f64>();
-            tips.iter()
-                .map(|t| (t - e).norm())
+            (0..n)
+                .map(|k| (w.tip_position(k) - e).norm())
                 .fold(f64::INFINITY, f64::min)
         })
         .fold(f64::INFINITY, f64::min)
