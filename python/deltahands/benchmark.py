@@ -50,7 +50,7 @@ RANDOM_KEYS = {"samples", "sequence", "hold_steps", "seed"}
 #: actions, each held for 30 env steps (1.5 s, time for the 15 mm/s servos to get there).
 RANDOM_DEFAULTS = {"samples": 256, "sequence": 2, "hold_steps": 30, "seed": 0}
 #: Written into every results folder: the large binary files stay out of git.
-GITIGNORE = "# written by deltahands benchmark: keep the large binaries out of git\nmodel.zip\nvecnormalize.pkl\nevents.out.tfevents.*\n"
+GITIGNORE = "# written by deltahands benchmark: keep the large binaries out of git\nmodel.zip\nvecnormalize.pkl\nevents.out.tfevents.*\n# the recorded demonstrations (Minari datasets, ~80 MB a run) and resume checkpoints\ndemos/\ncheckpoint/\n"
 
 
 def slug(name: str) -> str:
