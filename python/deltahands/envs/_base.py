@@ -397,9 +397,11 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         obs, rew, term, trunc, final_obs, info, final_info, valid = b.step(a)
         done = term | trunc
         infos: dict[str, Any] = {}
+        # The native columns are fresh arrays, zero (False) wherever `valid` (or `done`,
+        # for the final infos) is not set: they are the infos as they are.
         if valid.any():
             for k in self.info_keys:
-                infos[k] = np.where(valid, info[k], np.zeros_like(info[k]))
+                infos[k] = info[k]
                 infos[f"_{k}"] = valid.copy()
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             fo = np.full(self.num_envs, None, dtype=object)
@@ -409,7 +411,7 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
             infos["_final_obs"] = done.copy()
             infos["final_info"] = {}
             for k in self.info_keys:
-                infos["final_info"][k] = np.where(done, final_info[k], np.zeros_like(final_info[k]))
+                infos["final_info"][k] = final_info[k]
                 infos["final_info"][f"_{k}"] = done.copy()
             infos["_final_info"] = done.copy()
         if self.autoreset_mode == AutoresetMode.DISABLED:

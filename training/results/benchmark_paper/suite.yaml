@@ -1,6 +1,6 @@
 name: paper
 description: Tasks x action spaces x 3 seeds, PPO with each task's shipped config;
-  1M env steps per run for cube and cap, 0.5M for cloth.
+  1M env steps per run for cube, cap and cable, 0.5M for cloth.
 seeds:
 - 0
 - 1
@@ -12,9 +12,23 @@ random_actions:
   seed: 0
 tasks:
 - task: cube
+  timesteps: 1000000
+  set:
+    eval.every_timesteps: 100000
+  action_spaces:
+  - name: paper-12
+    hand: paper-12
+  - name: paper-9
+    hand: paper-9
+  - name: paper-5
+    hand: paper-5
+  - name: synergy:circle
+    hand: paper-9
+    control: synergy:circle
+    group: synergy
   name: CubeReposition
   env_id: DeltaHands/CubeReposition-v0
-  config: cube_reposition.yaml
+- task: cap
   timesteps: 1000000
   set:
     eval.every_timesteps: 100000
@@ -29,28 +43,9 @@ tasks:
     hand: paper-9
     control: synergy:circle
     group: synergy
-- task: cap
   name: CapTwist
   env_id: DeltaHands/CapTwist-v0
-  config: cap_twist.yaml
-  timesteps: 1000000
-  set:
-    eval.every_timesteps: 100000
-  action_spaces:
-  - name: paper-12
-    hand: paper-12
-  - name: paper-9
-    hand: paper-9
-  - name: paper-5
-    hand: paper-5
-  - name: synergy:circle
-    hand: paper-9
-    control: synergy:circle
-    group: synergy
 - task: cloth
-  name: ClothFold
-  env_id: DeltaHands/ClothFold-v0
-  config: cloth_fold.yaml
   timesteps: 500000
   set:
     eval.every_timesteps: 50000
@@ -65,3 +60,22 @@ tasks:
     hand: paper-9
     control: synergy:square
     group: synergy
+  name: ClothFold
+  env_id: DeltaHands/ClothFold-v0
+- task: cable
+  timesteps: 1000000
+  set:
+    eval.every_timesteps: 100000
+  action_spaces:
+  - name: paper-12
+    hand: paper-12
+  - name: paper-9
+    hand: paper-9
+  - name: paper-5
+    hand: paper-5
+  - name: synergy:square
+    hand: paper-9
+    control: synergy:square
+    group: synergy
+  name: CableArrange
+  env_id: DeltaHands/CableArrange-v0
