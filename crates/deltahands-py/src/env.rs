@@ -206,7 +206,7 @@ impl PyBatch {
             out(py, &[n], &[], s.reward),
             out(py, &[n], &[], s.terminated),
             out(py, &[n], &[], s.truncated),
-            out(py, &[n, d], &[], s.final_obs),
+            out(py, &[s.final_obs.len() / d.max(1), d], &[], s.final_obs),
             info_dict(py, n, &self.flags, &self.values, s.flags, s.values)?,
             info_dict(
                 py,

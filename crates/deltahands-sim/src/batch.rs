@@ -54,8 +54,9 @@ pub struct BatchStep<I> {
     /// (same-step mode; its outcome is in `final_info`), nor one that only reset
     /// (next-step mode).
     pub info_valid: Vec<bool>,
-    /// Terminal observation of each env whose episode ended this step in same-step mode
-    /// (zeros elsewhere).
+    /// Terminal observations of the envs whose episode ended this step in same-step mode,
+    /// one row each in env order (the envs where `terminated || truncated`), nothing for
+    /// the others: only ended envs are written.
     pub final_obs: Vec<f32>,
     /// Outcome of the terminal step of each env whose episode ended in same-step mode
     /// (default elsewhere).
@@ -249,7 +250,7 @@ impl<T: Task> BatchEnv<T> {
     /// envs whose episode ended as the autoreset mode says.
     pub fn step(&mut self, actions: &[f32]) -> BatchStep<T::Info> {
         let n = self.slots.len();
-        let (d, a) = (self.obs_dim, self.act_dim);
+        let a = self.act_dim;
         let mode = self.autoreset;
         self.run(|i, s| {
             s.reset_only = false;
@@ -279,7 +280,7 @@ impl<T: Task> BatchEnv<T> {
             truncated: Vec::with_capacity(n),
             info: Vec::with_capacity(n),
             info_valid: Vec::with_capacity(n),
-            final_obs: vec![0.0; n * d],
+            final_obs: Vec::new(),
             final_info: vec![StepOut::default(); n],
         };
         for (i, s) in self.slots.iter().enumerate() {
@@ -289,7 +290,7 @@ impl<T: Task> BatchEnv<T> {
             b.terminated.push(out.terminated);
             b.truncated.push(out.truncated);
             if done && mode == Autoreset::SameStep {
-                b.final_obs[i * d..(i + 1) * d].copy_from_slice(&s.fin);
+                b.final_obs.extend_from_slice(&s.fin);
                 b.final_info[i] = out;
                 b.info.push(StepOut::default());
                 b.info_valid.push(false);

@@ -404,9 +404,10 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
                 infos[k] = info[k]
                 infos[f"_{k}"] = valid.copy()
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            # `final_obs` holds the ended envs' rows only, in env order.
             fo = np.full(self.num_envs, None, dtype=object)
-            for i in np.flatnonzero(done):
-                fo[i] = final_obs[i]
+            for j, i in enumerate(np.flatnonzero(done)):
+                fo[i] = final_obs[j]
             infos["final_obs"] = fo
             infos["_final_obs"] = done.copy()
             infos["final_info"] = {}
