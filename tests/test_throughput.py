@@ -1,6 +1,7 @@
 """The speed bench's machinery (`deltahands.throughput`, `bench_probe.py`): its figures are
 benchmarks, not tests, so this checks only that they are produced and compared."""
 
+import math
 import os
 import sys
 
@@ -13,7 +14,11 @@ def test_the_probe_measures_every_figure_of_the_installed_build():
     assert r["task"] == "cube"
     assert r["deltahands"] == os.path.dirname(os.path.abspath(deltahands.__file__))
     for f in throughput.FIGURES:
-        assert r[f] > 0, (f, r)
+        if f == "python_overhead_us":
+            # A difference of two timings: near zero it can come out negative by noise.
+            assert math.isfinite(r[f]), (f, r)
+        else:
+            assert r[f] > 0, (f, r)
     assert r["scaling"] == r["random_64"] / r["random_64_one_thread"]
 
 
