@@ -211,6 +211,18 @@ def test_reset_from_a_state_keeps_the_time_limit_right_under_make():
         if term or trunc:
             break
     assert steps == 12 - 5 and trunc
+    # Mid-episode, through the unwrapped env's own set_state: the env truncates itself at
+    # the wrapper's limit (Gymnasium 1.x gives the unwrapped env a spec without one).
+    env.reset(seed=4)
+    env.step(np.zeros(9))
+    env.unwrapped.set_state(state)
+    steps = 0
+    while True:
+        *_, term, trunc, _ = env.step(np.zeros(9))
+        steps += 1
+        if term or trunc:
+            break
+    assert steps == 12 - 5 and trunc
 
 
 def _continues(a, b, steps=12):

@@ -196,18 +196,35 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         self._seeded = False
         self._started = False  # a reset or set_state has succeeded
 
+    # The limit of the TimeLimit wrapper around this env (gymnasium.make's), once a reset
+    # through it has found it.
+    _wrapper_limit = None
+
+    def _find_wrapper_limit(self):
+        """Learn the TimeLimit wrapper's limit from the reset it is calling: Gymnasium 1.x
+        gives the unwrapped env a spec without `max_episode_steps`, so the wrapper is where
+        the limit is."""
+        if not self._own_limit and self._wrapper_limit is None:
+            from .state import calling_time_limit
+
+            tl = calling_time_limit(self)
+            if tl is not None and tl._max_episode_steps:
+                self._wrapper_limit = int(tl._max_episode_steps)
+
     def _follow_time_limit(self, b):
-        """Under gymnasium.make the episode's limit is the spec's (the TimeLimit wrapper's):
-        the env truncates at the same step itself, so that an episode restored from a
-        state with k steps taken ends after the limit minus k more (TimeLimit's own counter
-        restarts at every reset and would give it the whole limit)."""
-        if not self._own_limit and self.spec is not None and self.spec.max_episode_steps:
-            if b.max_episode_steps != self.spec.max_episode_steps:
-                b.set_time_limit(int(self.spec.max_episode_steps))
+        """Under gymnasium.make the episode's limit is the TimeLimit wrapper's: the env
+        truncates at the same step itself, so that an episode restored from a state with k
+        steps taken (`env.unwrapped.set_state`) ends after the limit minus k more
+        (TimeLimit's own counter restarts at every reset and would give it the whole
+        limit)."""
+        limit = self._wrapper_limit or (self.spec.max_episode_steps if self.spec is not None else None)
+        if not self._own_limit and limit and b.max_episode_steps != limit:
+            b.set_time_limit(int(limit))
 
     def reset(self, *, seed=None, options=None):
         b = self._open()
         seed = check_seed(seed)
+        self._find_wrapper_limit()
         state = (options or {}).get("state")
         if state is not None:
             # The state has the env's generator: the seed only seeds `np_random`. A bad
