@@ -186,6 +186,18 @@ def test_state_into_a_mismatched_env_names_the_difference():
         cube.unwrapped.set_state("not bytes")
 
 
+def test_the_single_env_takes_a_strided_float32_action_as_its_copy():
+    a, b = gym.make("DeltaHands/CubeReposition-v0"), gym.make("DeltaHands/CubeReposition-v0")
+    a.reset(seed=2)
+    b.reset(seed=2)
+    cols = np.random.default_rng(0).uniform(-1, 1, (a.action_space.shape[0], 3)).astype(np.float32)
+    strided = cols[:, 1]  # float32 of the right shape, not contiguous
+    assert not strided.flags.c_contiguous
+    x, y = a.step(strided), b.step(np.ascontiguousarray(strided))
+    np.testing.assert_array_equal(x[0], y[0])
+    assert x[1:4] == y[1:4]
+
+
 def test_reset_from_a_state_keeps_the_time_limit_right_under_make():
     env = gym.make("DeltaHands/CapTwist-v0", max_episode_steps=12)
     env.reset(seed=4)

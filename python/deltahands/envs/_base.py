@@ -266,7 +266,7 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         # A float32 vector of the right shape goes straight to the native step, which
         # checks it is finite and clips it as `as_actions` does; anything else is
         # converted (or refused) here first.
-        if not (type(action) is np.ndarray and action.dtype == np.float32 and action.shape == self.action_space.shape):
+        if not (type(action) is np.ndarray and action.dtype == np.float32 and action.shape == self.action_space.shape and action.flags.c_contiguous):
             action = as_actions(action, self.action_space.shape)
         obs, rew, term, trunc, info, final_obs = b.step_one(action)
         if final_obs is None:
