@@ -198,6 +198,16 @@ def test_the_single_env_takes_a_strided_float32_action_as_its_copy():
     assert x[1:4] == y[1:4]
 
 
+def _steps_to_end(env):
+    """(steps until the episode ends with zero actions, whether it was truncated)."""
+    steps = 0
+    while True:
+        *_, term, trunc, _ = env.step(np.zeros(env.action_space.shape))
+        steps += 1
+        if term or trunc:
+            return steps, bool(trunc)
+
+
 def test_reset_from_a_state_keeps_the_time_limit_right_under_make():
     env = gym.make("DeltaHands/CapTwist-v0", max_episode_steps=12)
     env.reset(seed=4)
@@ -205,36 +215,18 @@ def test_reset_from_a_state_keeps_the_time_limit_right_under_make():
         env.step(np.zeros(9))
     state = dh.envs.get_state(env)
     env.reset(options={"state": state})
-    steps = 0
-    while True:
-        *_, term, trunc, _ = env.step(np.zeros(9))
-        steps += 1
-        if term or trunc:
-            break
-    assert steps == 12 - 5 and trunc
+    assert _steps_to_end(env) == (12 - 5, True)
     # Mid-episode, through deltahands.envs.set_state.
     env.reset(seed=4)
     env.step(np.zeros(9))
     dh.envs.set_state(env, state)
-    steps = 0
-    while True:
-        *_, term, trunc, _ = env.step(np.zeros(9))
-        steps += 1
-        if term or trunc:
-            break
-    assert steps == 12 - 5 and trunc
+    assert _steps_to_end(env) == (12 - 5, True)
     # Mid-episode, through the unwrapped env's own set_state: the env truncates itself at
     # the wrapper's limit (Gymnasium 1.x gives the unwrapped env a spec without one).
     env.reset(seed=4)
     env.step(np.zeros(9))
     env.unwrapped.set_state(state)
-    steps = 0
-    while True:
-        *_, term, trunc, _ = env.step(np.zeros(9))
-        steps += 1
-        if term or trunc:
-            break
-    assert steps == 12 - 5 and trunc
+    assert _steps_to_end(env) == (12 - 5, True)
 
 
 def _continues(a, b, steps=12):

@@ -291,16 +291,20 @@ fn nothing_is_caught_from_a_distance() {
     assert!(!c.attachments().is_empty());
 }
 
-#[test]
-fn a_non_finite_cable_stops_the_world_with_a_physics_error() {
-    use deltahands_sim::{SceneSpec, World};
+/// The paper-9 hand over an empty table, for a cable to be put in.
+fn hand_over_table() -> deltahands_sim::World {
     let hand = deltahands_core::preset_hand("paper-9").unwrap();
-    let scene = SceneSpec {
+    let scene = deltahands_sim::SceneSpec {
         table: Some(Default::default()),
         objects: Vec::new(),
         thread: None,
     };
-    let mut w = World::new(hand, &scene, Default::default()).unwrap();
+    deltahands_sim::World::new(hand, &scene, Default::default()).unwrap()
+}
+
+#[test]
+fn a_non_finite_cable_stops_the_world_with_a_physics_error() {
+    let mut w = hand_over_table();
     let spec = CableSpec::default();
     let mut pts: Vec<Vector3<f64>> = (0..spec.n)
         .map(|i| Vector3::new(i as f64 * spec.spacing(), 0.0, spec.radius))
@@ -320,14 +324,7 @@ fn a_non_finite_cable_stops_the_world_with_a_physics_error() {
 
 #[test]
 fn a_torn_cable_stops_the_world_with_a_physics_error() {
-    use deltahands_sim::{SceneSpec, World};
-    let hand = deltahands_core::preset_hand("paper-9").unwrap();
-    let scene = SceneSpec {
-        table: Some(Default::default()),
-        objects: Vec::new(),
-        thread: None,
-    };
-    let mut w = World::new(hand, &scene, Default::default()).unwrap();
+    let mut w = hand_over_table();
     let spec = CableSpec::default();
     // Particles 20 onward 200 rest lengths (1 m) beyond where they belong, as a solver
     // gone wrong would leave them: one physics step's link passes spread the gap over a
