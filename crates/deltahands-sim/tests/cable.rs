@@ -291,6 +291,78 @@ fn nothing_is_caught_from_a_distance() {
     assert!(!c.attachments().is_empty());
 }
 
+/// Known defect, not yet fixed: two pairs pinching the cable near its ends pull it taut
+/// and on, 8 cm beyond its length; the weaker pinch slips, and should let the cable slide
+/// through it, holding nothing farther from its surface than the reach it catches within
+/// plus a particle's diameter. Today a slipping pinch carries its anchors along the cable,
+/// away from the tip (measured: 25 mm from the tip's centre after two steps), the origin
+/// of the torn cables of the random-action soak (docs/cable.md). Run with `--ignored`.
+#[test]
+#[ignore = "known defect: a slipping pinch's anchors drift from the tip; see docs/cable.md"]
+fn a_cable_pulled_through_a_slipping_pinch_is_held_only_at_the_tips() {
+    let spec = CableSpec::default();
+    let mut c = on_table(spec);
+    for _ in 0..20 {
+        c.step(DT, G, &[]);
+    }
+    let r = spec.radius;
+    let ends = [3, c.positions().len() - 4];
+    let force = [1.0, 0.3];
+    let y = |s: f64| R + r + 0.004 - s * (r + 0.004 + 0.001);
+    let pinched = ends.map(|i| c.positions()[i].cast::<f64>());
+    let centre = |k: usize, s: f64| {
+        let p = pinched[k / 2];
+        let side = if k % 2 == 0 { -1.0 } else { 1.0 };
+        Vector3::new(p.x, p.y + side * y(s), R)
+    };
+    let start: Vec<Vector3<f64>> = (0..4).map(|k| centre(k, 1.0)).collect();
+    let tips = |at: &[Vector3<f64>], to: &[Vector3<f64>], squeeze: bool| -> Vec<TipMotion> {
+        (0..4)
+            .map(|k| {
+                let mut t = tip(at[k], to[k]);
+                if squeeze {
+                    t.tip_force = Some((k ^ 1, force[k / 2]));
+                }
+                t
+            })
+            .collect()
+    };
+    // Close both pairs.
+    for n in 1..=30 {
+        let (s0, s1) = ((n - 1) as f64 / 30.0, n as f64 / 30.0);
+        let at: Vec<_> = (0..4).map(|k| centre(k, s0)).collect();
+        let to: Vec<_> = (0..4).map(|k| centre(k, s1)).collect();
+        c.step(DT, G, &tips(&at, &to, y(s1) < R));
+    }
+    assert!(c.attachments().iter().any(|a| a.tip < 2));
+    assert!(c.attachments().iter().any(|a| a.tip >= 2));
+    // Apart along the cable, 4 cm each way at 4 mm per step.
+    let held_within = R + 3.0 * r + spec.pinch_reach + 1e-3;
+    let mut at = start.clone();
+    for n in 1..=10 {
+        let dx = 0.004 * n as f64;
+        let to: Vec<_> = (0..4)
+            .map(|k| start[k] + Vector3::new(if k < 2 { -dx } else { dx }, 0.0, 0.0))
+            .collect();
+        c.step(DT, G, &tips(&at, &to, true));
+        at = to;
+        for a in c.attachments() {
+            let d = (c.positions()[a.particle as usize].cast::<f64>() - at[a.tip]).norm();
+            assert!(
+                d < held_within,
+                "step {n}: tip {} holds particle {} {d} m from its centre",
+                a.tip,
+                a.particle
+            );
+        }
+    }
+    // The stronger pair kept its end; the cable is held and not torn.
+    assert!(c.attachments().iter().any(|a| a.tip < 2));
+    let (max, _) = c.stretch();
+    assert!(max < 0.5, "stretched {max}");
+    assert!(c.is_finite());
+}
+
 /// The paper-9 hand over an empty table, for a cable to be put in.
 fn hand_over_table() -> deltahands_sim::World {
     let hand = deltahands_core::preset_hand("paper-9").unwrap();
