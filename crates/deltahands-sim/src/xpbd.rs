@@ -480,11 +480,14 @@ impl Particles {
                 self.held_force[a.tip] += force as f64;
             }
         }
-        // Tethers: one root per tip, its first held particle.
-        let mut roots: Vec<(usize, usize)> = Vec::new();
+        // Tethers: one root per tip, its first held particle, in the order the tips
+        // first appear among the attachments (on the stack).
+        let (mut root_tip, mut roots, mut n_roots) = ([0; MAX_FINGERS], [0; MAX_FINGERS], 0);
         for a in &self.attachments {
-            if !roots.iter().any(|&(tip, _)| tip == a.tip) {
-                roots.push((a.tip, a.particle as usize));
+            if !root_tip[..n_roots].contains(&a.tip) {
+                root_tip[n_roots] = a.tip;
+                roots[n_roots] = a.particle as usize;
+                n_roots += 1;
             }
         }
         self.held_mask.clear();
@@ -492,9 +495,8 @@ impl Particles {
         for a in &self.attachments {
             self.held_mask[a.particle as usize] = true;
         }
-        if !roots.is_empty() {
-            let roots: Vec<usize> = roots.iter().map(|&(_, r)| r).collect();
-            m.tethers(&mut self.p, &roots, &self.held_mask);
+        if n_roots > 0 {
+            m.tethers(&mut self.p, &roots[..n_roots], &self.held_mask);
         }
         let r = s.radius;
         m.self_contacts(&mut self.p, &self.x, &self.held_mask);

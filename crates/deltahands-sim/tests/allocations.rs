@@ -23,6 +23,9 @@ struct Recording;
 static RECORD: AtomicBool = AtomicBool::new(false);
 static TRACES: Mutex<Vec<Backtrace>> = Mutex::new(Vec::new());
 thread_local!(static INSIDE: Cell<bool> = const { Cell::new(false) });
+/// The tests take turns: recording is global (the batch steps on its pool's threads), and
+/// a backtrace being printed on one thread while another records would record itself.
+static SERIAL: Mutex<()> = Mutex::new(());
 
 fn record() {
     if RECORD.load(Ordering::Relaxed) {
@@ -133,6 +136,7 @@ fn owner(backtrace: &str) -> Owner {
 
 #[test]
 fn an_env_step_allocates_only_inside_rapier() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     for t in TASKS {
         let (n, steps) = (4, 6);
         let c = allocations(t.name, n, steps);
@@ -150,6 +154,69 @@ fn an_env_step_allocates_only_inside_rapier() {
             t.name,
             c.ours.len(),
             c.ours[0]
+        );
+    }
+}
+
+/// Our allocations while `step` runs: the backtraces whose innermost project frame is ours.
+fn our_allocations(mut step: impl FnMut()) -> Vec<String> {
+    TRACES.lock().unwrap().clear();
+    RECORD.store(true, Ordering::Relaxed);
+    step();
+    RECORD.store(false, Ordering::Relaxed);
+    let traces = std::mem::take(&mut *TRACES.lock().unwrap());
+    traces
+        .into_iter()
+        .map(|bt| bt.to_string())
+        .filter(|t| matches!(owner(t), Owner::Ours))
+        .collect()
+}
+
+/// The env steps above start with nothing pinched; the deformable bodies' step while a tip
+/// holds them (attachments, tethers, the taut-pinch rule) allocates nothing either: a tip
+/// pressing a cable and a cloth onto the table, then dragging them.
+#[test]
+fn a_held_cable_or_cloth_steps_without_allocating() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    use deltahands_sim::cable::{Cable, CableSpec};
+    use deltahands_sim::cloth::{Cloth, ClothSpec, TipMotion};
+    use nalgebra::Vector3;
+    const R: f64 = 0.006;
+    let press = |at: Vector3<f64>, to: Vector3<f64>| TipMotion {
+        start: at,
+        end: to,
+        radius: R,
+        table_force: 2.0,
+        tip_force: None,
+    };
+    let spec = CableSpec::default();
+    let mut cable = Cable::straight(spec, Vector3::new(0.0, 0.0, spec.radius), 0.0);
+    let mut cloth = Cloth::new(ClothSpec::default(), Vector3::zeros(), 0.0);
+    let on_cable = cable.positions()[20].cast::<f64>() + Vector3::new(0.0, 0.0, R);
+    let on_cloth = cloth.positions()[0].cast::<f64>() + Vector3::new(0.0, 0.0, R);
+    let drag = Vector3::new(0.0, 0.001, 0.0);
+    for k in 0..30 {
+        let (a, b) = (on_cable + drag * k as f64, on_cable + drag * (k + 1) as f64);
+        let (c, d) = (on_cloth + drag * k as f64, on_cloth + drag * (k + 1) as f64);
+        let mut step = || {
+            cable.step(0.01, 9.81, &[press(a, b)]);
+            cloth.step(0.01, 9.81, &[press(c, d)]);
+        };
+        // The first steps grow the bodies' scratch buffers and catch the pinches.
+        if k < 5 {
+            step();
+            continue;
+        }
+        let ours = our_allocations(step);
+        assert!(
+            !cable.attachments().is_empty() && !cloth.attachments().is_empty(),
+            "nothing held"
+        );
+        assert!(
+            ours.is_empty(),
+            "step {k}: {} allocations of ours, the first from\n{}",
+            ours.len(),
+            ours[0]
         );
     }
 }
