@@ -1,6 +1,7 @@
 //! The step path of an env allocates nothing of its own: a counting allocator records a
 //! backtrace of every allocation made during a few batch steps of every task, and none of
-//! those made under an env's step (`TaskEnv`) may come from anywhere but rapier and parry.
+//! those made under an env's step (`TaskEnv`) may come from anywhere but rapier and parry;
+//! nor may any made while a cable or a cloth held by a tip steps.
 //! What rapier allocates itself (its island events for the finger joints whose motors
 //! change every physics step, its solver's stage cursors, contact manifolds as contacts
 //! appear, the modified-body list when a kinematic body moves) is counted and printed,
