@@ -312,7 +312,7 @@ fn a_cable_pulled_through_a_slipping_pinch_is_held_only_at_the_tips() {
     let pinched = ends.map(|i| c.positions()[i].cast::<f64>());
     let centre = |k: usize, s: f64| {
         let p = pinched[k / 2];
-        let side = if k % 2 == 0 { -1.0 } else { 1.0 };
+        let side = if k.is_multiple_of(2) { -1.0 } else { 1.0 };
         Vector3::new(p.x, p.y + side * y(s), R)
     };
     let start: Vec<Vector3<f64>> = (0..4).map(|k| centre(k, 1.0)).collect();
