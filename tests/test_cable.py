@@ -19,7 +19,7 @@ def _particles(env):
 
 
 def test_scripted_straightening_reaches_08_in_at_least_7_of_10_seeds():
-    # Measured on 100 seeds (1000 to 1099): 87% (docs/cable.md); 8 of these 10.
+    # Measured on 100 seeds (1000 to 1099): 87% (docs/cable.md); 7 of these 10.
     r = evaluate_cable_scripted("paper-9", episodes=10, seed=1000)
     assert r["success"] >= 0.7, r
     assert r["max_steps"] <= dh.tasks.get("cable").time_limit(), r

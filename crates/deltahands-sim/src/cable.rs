@@ -134,6 +134,7 @@ impl CableSpec {
             pin_held: true,
             max_speed: Some(MAX_SPEED),
             strict_table: true,
+            slide_through: true,
         }
     }
 }

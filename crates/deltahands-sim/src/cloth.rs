@@ -111,6 +111,7 @@ impl ClothSpec {
             pin_held: false,
             max_speed: None,
             strict_table: false,
+            slide_through: false,
         }
     }
 }

@@ -36,6 +36,15 @@
 //!   2012: no particle farther from a tip's first held particle than the rest distance
 //!   between them, plus 1%), the cable's follow-the-leader pass from the held particles
 //!   out to its free ends.
+//! - **Sliding through a pinch** ([`Surface::slide_through`], the cable's). A slip (the
+//!   taut rule, the kinetic slip, the pull through the pinch) moves a held particle, and
+//!   its anchor, along with the body; once an anchor is a particle diameter beyond the
+//!   catching distance from its tip's centre the tip lets go of that particle and catches
+//!   what has slid under it, as a new squeeze would. So the body slides under a slipping
+//!   tip, which holds only what touches it. The table's friction on the free particles
+//!   then comes after the pull through the pinch, whose threshold is 10% stretch
+//!   ([`PULL_STRETCH`]): a dragged cable's friction (millinewtons) and the link solve's
+//!   residual (2.5%) are no reason for a pinch to give.
 //!   Nothing is caught from a distance: only particles within `pinch_reach` of a tip's
 //!   surface can attach.
 
@@ -98,7 +107,20 @@ pub struct Surface {
     /// uses it; the cloth, whose scripted folds were tuned without it, does not
     /// (docs/cable.md).
     pub strict_table: bool,
+    /// A slipping pinch lets the body slide under the tip instead of carrying its anchors
+    /// along the body: an anchor that ends a substep more than [`SLIDE_HOLD`] particle diameters beyond
+    /// the catching distance from its tip's centre is let go, and the tip catches what
+    /// has slid under it as a new squeeze would. So a tip holds only what touches it. The
+    /// cable uses it; the cloth, whose scripted folds were tuned on anchors that move
+    /// with a slip, does not (docs/cable.md).
+    pub slide_through: bool,
 }
+
+/// With [`Surface::slide_through`], how far beyond the catching distance (tip radius +
+/// particle radius + reach) an anchor may be before the tip lets go of its particle, in
+/// particle diameters: a margin, so a particle at the edge of the patch does not chatter
+/// between caught and let go.
+pub const SLIDE_HOLD: f32 = 1.0;
 
 /// A distance link between two particles: rest length (m) and XPBD compliance (m/N).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -148,6 +170,11 @@ pub(crate) trait Material {
 const ATTACH_COMPLIANCE: f32 = 1e-6;
 /// Stretch at which the body between two pinches counts as taut.
 pub(crate) const TAUT: f32 = 0.02;
+/// With [`Surface::slide_through`], the stretch of a link out of a hold at which the hold
+/// gives ([`Particles::pull_through`]): well above what the link solve leaves in a cable
+/// dragged across the table (2.5% measured), so only a push (a tip, the cable on itself)
+/// pulls the cable through a pinch.
+pub const PULL_STRETCH: f32 = 0.1;
 /// Slack of the tethers from held particles, as a fraction of the rest distance.
 pub(crate) const TETHER_SLACK: f32 = 0.01;
 
@@ -267,24 +294,9 @@ impl Particles {
 
     /// Attach the particles a squeeze catches; release them when it ends.
     fn update_pinches(&mut self, s: &Surface, tips: &[TipMotion]) {
-        let r = s.radius;
-        let reach = s.pinch_reach as f32;
         let min = s.pinch_force;
         let squeezed =
             |t: &TipMotion| t.table_force > min || t.tip_force.is_some_and(|(_, f)| f > min);
-        let near = |k: usize, xi: &V| {
-            let t = &tips[k];
-            (xi - t.start.cast::<f32>()).norm() < t.radius as f32 + r + reach
-        };
-        // Under a tip pressing on the table, or between two tips squeezing each other.
-        let on_table =
-            |k: usize, xi: &V| tips[k].table_force > min && xi.z < 2.0 * r + reach && near(k, xi);
-        let between = |k: usize, xi: &V| {
-            near(k, xi)
-                && tips[k]
-                    .tip_force
-                    .is_some_and(|(j, f)| f > min && j < tips.len() && near(j, xi))
-        };
         // Release when the squeeze ends: the held patch and fold go with it.
         self.attachments.retain(|a| squeezed(&tips[a.tip]));
         if self.was_squeezed.len() != tips.len() {
@@ -308,7 +320,7 @@ impl Particles {
                 // A new squeeze catches the patch under the tip; a squeeze between tips
                 // keeps catching what is pushed into the gap (the fold), not what slides
                 // under a tip already pressing (its patch sticks).
-                let caught = (started && on_table(k, &xi)) || between(k, &xi);
+                let caught = catches(s, tips, k, &xi, 0.0, started);
                 if !caught || self.attachments.iter().any(|a| a.particle == i as u32) {
                     continue;
                 }
@@ -571,17 +583,26 @@ impl Particles {
                     friction(&mut self.p[i], tan, pen, s.tip_friction);
                 }
             }
-            // Table.
-            if self.p[i].z < r {
-                let pen = r - self.p[i].z;
-                self.p[i].z = r;
-                let rel = self.p[i] - self.x[i];
-                let tan = V::new(rel.x, rel.y, 0.0);
-                friction(&mut self.p[i], tan, pen, s.table_friction);
+            // Table (with `slide_through`, after the pull through the pinch).
+            if !s.slide_through {
+                self.table(i, r, s.table_friction);
             }
         }
         if s.strict_table && !self.attachments.is_empty() {
-            self.pull_through(tips, t1);
+            self.pull_through(tips, t1, if s.slide_through { PULL_STRETCH } else { TAUT });
+        }
+        if s.slide_through {
+            // The table's friction on the free particles comes after the pull through the
+            // pinch: the few millinewtons it holds a dragged cable back by are no reason for
+            // a pinch to give, which a link it stretches beyond taut would say.
+            for i in 0..self.p.len() {
+                if !self.held_mask[i] {
+                    self.table(i, r, s.table_friction);
+                }
+            }
+            if !self.attachments.is_empty() {
+                self.slide(s, tips, t1);
+            }
         }
         let inv_h = 1.0 / h;
         for ((x, v), p) in self.x.iter_mut().zip(self.v.iter_mut()).zip(&self.p) {
@@ -600,12 +621,64 @@ impl Particles {
 }
 
 impl Particles {
+    /// Particle `i` (radius `r`, m) against the table z = 0, with friction `mu`.
+    fn table(&mut self, i: usize, r: f32, mu: [f64; 2]) {
+        if self.p[i].z < r {
+            let pen = r - self.p[i].z;
+            self.p[i].z = r;
+            let rel = self.p[i] - self.x[i];
+            let tan = V::new(rel.x, rel.y, 0.0);
+            friction(&mut self.p[i], tan, pen, mu);
+        }
+    }
+
+    /// With [`Surface::slide_through`]: let go of the particles whose anchors a slip (the
+    /// taut-pinch rule, the kinetic slip, the pull through the pinch) has carried beyond
+    /// the tip's patch, and catch, as a new squeeze would, what has slid under the tip in
+    /// their place. The particle positions are the substep's end (`p`), the tips at `t1`.
+    fn slide(&mut self, s: &Surface, tips: &[TipMotion], t1: f64) {
+        let r = s.radius;
+        let reach = s.pinch_reach as f32;
+        let mut lost = [false; MAX_FINGERS];
+        self.attachments.retain(|a| {
+            let hold = tips[a.tip].radius as f32 + r + reach + SLIDE_HOLD * 2.0 * r;
+            let keep = a.offset.norm_squared() <= hold * hold;
+            if !keep {
+                lost[a.tip] = true;
+            }
+            keep
+        });
+        if !lost.iter().any(|&l| l) {
+            return;
+        }
+        let centre = |t: &TipMotion| (t.start + (t.end - t.start) * t1).cast::<f32>();
+        for (k, tip) in tips.iter().enumerate() {
+            if !lost[k] {
+                continue;
+            }
+            let c = centre(tip);
+            for i in 0..self.p.len() {
+                let xi = self.p[i];
+                if !catches(s, tips, k, &xi, t1, true)
+                    || self.attachments.iter().any(|a| a.particle == i as u32)
+                {
+                    continue;
+                }
+                self.attachments.push(Attachment {
+                    particle: i as u32,
+                    tip: k,
+                    offset: xi - c,
+                });
+            }
+        }
+    }
+
     /// A fingertip pushing the free part of a body away from a hold (the contacts come
     /// after the link solve, and a held particle does not move in it) would stretch the
     /// link out of the hold without bound; with [`Surface::strict_table`] the hold gives
     /// instead: a held particle whose link to a free one is longer than taut moves toward
     /// it by the excess, and its anchor with it (the body is pulled through the pinch).
-    fn pull_through(&mut self, tips: &[TipMotion], t1: f64) {
+    fn pull_through(&mut self, tips: &[TipMotion], t1: f64, taut: f32) {
         let held = &self.held_mask;
         let mut moved = false;
         for pass in 0..2 {
@@ -622,7 +695,7 @@ impl Particles {
                 let (h, f) = if held[a] { (a, b) } else { (b, a) };
                 let d = self.p[f] - self.p[h];
                 let len = d.norm();
-                let max = l.rest * (1.0 + TAUT);
+                let max = l.rest * (1.0 + taut);
                 if len > max {
                     self.p[h] += d * ((len - max) / len);
                     moved = true;
@@ -637,6 +710,33 @@ impl Particles {
             }
         }
     }
+}
+
+/// Whether tip `k` catches a particle at `xi` (m, world), the tips' centres taken at the
+/// fraction `at` of the step: under a tip pressing on the table when its squeeze is new
+/// (`new_squeeze`), or between two tips squeezing each other; in both cases within
+/// `pinch_reach` of the tip's surface (nothing is caught from a distance).
+fn catches(s: &Surface, tips: &[TipMotion], k: usize, xi: &V, at: f64, new_squeeze: bool) -> bool {
+    let r = s.radius;
+    let reach = s.pinch_reach as f32;
+    let min = s.pinch_force;
+    let near = |k: usize| {
+        let t = &tips[k];
+        let c = if at == 0.0 {
+            t.start
+        } else {
+            t.start + (t.end - t.start) * at
+        };
+        (xi - c.cast::<f32>()).norm() < t.radius as f32 + r + reach
+    };
+    let on_table = || tips[k].table_force > min && xi.z < 2.0 * r + reach && near(k);
+    let between = || {
+        near(k)
+            && tips[k]
+                .tip_force
+                .is_some_and(|(j, f)| f > min && j < tips.len() && near(j))
+    };
+    (new_squeeze && on_table()) || between()
 }
 
 /// The part of a tangential motion `tan` that position-based Coulomb friction undoes: all

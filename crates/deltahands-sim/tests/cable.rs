@@ -1,7 +1,8 @@
 //! The XPBD cable: a straight cable at rest stays straight and keeps its length; a pinched
 //! end dragged across the table drags the cable; a loop pulled tight does not pass through
-//! itself (and does without self-collision); nothing is caught from a distance; a
-//! non-finite or torn cable stops the world with a physics error; the per-episode draws stay in
+//! itself (and does without self-collision), nor stretches; a cable pulled through a
+//! slipping pinch slides under the tip, which holds only what touches it; nothing is
+//! caught from a distance; a non-finite or torn cable stops the world with a physics error; the per-episode draws stay in
 //! their ranges, repeat with the seed, and every drawn cable lies still and straight.
 
 use deltahands_sim::cable::{Cable, CableRanges, CableSpec, TipMotion};
@@ -189,8 +190,16 @@ fn alpha_loop(spec: CableSpec) -> Cable {
     Cable::new(spec, &pts)
 }
 
-/// Pull an alpha loop by its ends, each pressed to the table under a tip (2 N) and carried
-/// 6 cm outward along x; returns the cable and the smallest self-distance on the way.
+/// Particles held by each of two fingertip pairs (tips 0 and 1, 2 and 3).
+fn held_by_pairs(c: &Cable) -> [usize; 2] {
+    let h = c.held_per_tip(4);
+    [h[0] + h[1], h[2] + h[3]]
+}
+
+/// Pull an alpha loop tight by its ends: a fingertip pair closes across the cable 3 cm
+/// from each end and squeezes it (1 N), and the pairs are carried 3.5 cm outward along x;
+/// the loop jams before the pull ends, and the cable then slides through the weaker
+/// pinch. Returns the cable and the smallest self-distance on the way.
 fn pull_loop(spec: CableSpec) -> (Cable, f64) {
     let mut c = alpha_loop(spec);
     assert_eq!(c.crossings(), 1, "the loop crosses itself once");
@@ -199,30 +208,62 @@ fn pull_loop(spec: CableSpec) -> (Cable, f64) {
     }
     assert_eq!(c.crossings(), 1, "the loop settled");
     let x = c.positions();
+    let n = x.len();
     let r = spec.radius;
-    let ends = [x[0].cast::<f64>(), x[x.len() - 1].cast::<f64>()];
-    // Each tip beside its end, outward, on the table.
-    let out = [-1.0, 1.0];
-    let mut at: Vec<Vector3<f64>> = (0..2)
-        .map(|k| Vector3::new(ends[k].x + out[k] * (R + r), ends[k].y, R))
-        .collect();
+    let grip = [6, n - 7];
+    // Per pair, the cable's point and its normal in the table's plane.
+    let (mid, nrm): (Vec<_>, Vec<_>) = grip
+        .iter()
+        .map(|&i| {
+            let t = (x[i + 1] - x[i - 1]).cast::<f64>();
+            let p = x[i].cast::<f64>();
+            (
+                Vector3::new(p.x, p.y, R),
+                Vector3::new(-t.y, t.x, 0.0).normalize(),
+            )
+        })
+        .unzip();
+    let y = |s: f64| R + r + 0.004 - s * (r + 0.004 + 0.001);
+    let centre = |k: usize, s: f64| {
+        let side = if k.is_multiple_of(2) { -1.0 } else { 1.0 };
+        mid[k / 2] + nrm[k / 2] * (side * y(s))
+    };
+    let tips = |at: &[Vector3<f64>], to: &[Vector3<f64>], squeeze: bool| -> Vec<TipMotion> {
+        (0..4)
+            .map(|k| {
+                let mut t = tip(at[k], to[k]);
+                if squeeze {
+                    t.tip_force = Some((k ^ 1, 1.0));
+                }
+                t
+            })
+            .collect()
+    };
+    for s in 1..=30 {
+        let (s0, s1) = ((s - 1) as f64 / 30.0, s as f64 / 30.0);
+        let at: Vec<_> = (0..4).map(|k| centre(k, s0)).collect();
+        let to: Vec<_> = (0..4).map(|k| centre(k, s1)).collect();
+        c.step(DT, G, &tips(&at, &to, y(s1) < R));
+    }
+    assert!(
+        held_by_pairs(&c).iter().all(|&h| h > 0),
+        "a pair caught nothing: {:?}",
+        c.held_per_tip(4)
+    );
+    let mut at: Vec<_> = (0..4).map(|k| centre(k, 1.0)).collect();
     let mut least = f64::INFINITY;
-    for step in 0..300 {
-        let v = if step < 10 { 0.0 } else { 0.06 / 290.0 };
-        let to: Vec<Vector3<f64>> = (0..2)
-            .map(|k| at[k] + Vector3::new(out[k] * v, 0.0, 0.0))
+    for _ in 0..250 {
+        let to: Vec<_> = (0..4)
+            .map(|k| at[k] + Vector3::new(if k < 2 { -1.0 } else { 1.0 } * 0.035 / 250.0, 0.0, 0.0))
             .collect();
-        let mut tips = [tip(at[0], to[0]), tip(at[1], to[1])];
-        tips[0].table_force = 2.0;
-        tips[1].table_force = 2.0;
-        c.step(DT, G, &tips);
+        c.step(DT, G, &tips(&at, &to, true));
         at = to;
         least = least.min(c.min_self_distance());
     }
     assert!(
-        c.held_per_tip(2).iter().all(|&h| h > 0),
-        "an end was not held: {:?}",
-        c.held_per_tip(2)
+        held_by_pairs(&c).iter().all(|&h| h > 0),
+        "a pair let go: {:?}",
+        c.held_per_tip(4)
     );
     (c, least)
 }
@@ -250,11 +291,11 @@ fn a_loop_pulled_tight_does_not_pass_through_itself() {
     );
 }
 
-/// Known defect, not yet fixed: the loop jammed between two table presses is stretched
-/// (one link by 135% at the end of the pull, measured), where the pinches should slip
-/// instead. Run with `--ignored`.
+/// The pull on the loop is taken up by the weaker pinch slipping (the cable slides
+/// through it), not by stretching the cable: no link is more than 10% longer than its rest
+/// length when the pull ends (with anchors that moved with a slip and table presses, one
+/// link was 135% longer).
 #[test]
-#[ignore = "known defect: a jammed loop stretches (135% measured); see docs/cable.md"]
 fn a_loop_pulled_tight_is_not_stretched() {
     let (c, _) = pull_loop(CableSpec::default());
     assert!(c.stretch().0 < 0.1, "stretched {}", c.stretch().0);
@@ -291,14 +332,13 @@ fn nothing_is_caught_from_a_distance() {
     assert!(!c.attachments().is_empty());
 }
 
-/// Known defect, not yet fixed: two pairs pinching the cable near its ends pull it taut
-/// and on, 8 cm beyond its length; the weaker pinch slips, and should let the cable slide
-/// through it, holding nothing farther from its surface than the reach it catches within
-/// plus a particle's diameter. Today a slipping pinch carries its anchors along the cable,
-/// away from the tip (measured: 25 mm from the tip's centre after two steps), the origin
-/// of the torn cables of the random-action soak (docs/cable.md). Run with `--ignored`.
+/// Two pairs pinching the cable near its ends pull it taut and on, 8 cm beyond its
+/// length: the weaker pinch slips and lets the cable slide through it, holding nothing
+/// farther from its surface than the reach it catches within plus a particle's diameter.
+/// (With anchors that moved with a slip, the tip held a particle 25 mm from its centre
+/// after two steps, and later centimetres away: the torn cables of the random-action
+/// soak, docs/cable.md.)
 #[test]
-#[ignore = "known defect: a slipping pinch's anchors drift from the tip; see docs/cable.md"]
 fn a_cable_pulled_through_a_slipping_pinch_is_held_only_at_the_tips() {
     let spec = CableSpec::default();
     let mut c = on_table(spec);
