@@ -41,7 +41,9 @@
 //!   its anchor, along with the body; once an anchor is a particle diameter beyond the
 //!   catching distance from its tip's centre the tip lets go of that particle and catches
 //!   what has slid under it, as a new squeeze would. So the body slides under a slipping
-//!   tip, which holds only what touches it. The table's friction on the free particles
+//!   tip, which holds only what touches it. The taut rule also applies between two tips
+//!   squeezing each other, which for the cloth hold one fold but for the cable can each
+//!   hold a strand of their own. The table's friction on the free particles
 //!   then comes after the pull through the pinch, whose threshold is 10% stretch
 //!   ([`PULL_STRETCH`]): a dragged cable's friction (millinewtons) and the link solve's
 //!   residual (2.5%) are no reason for a pinch to give.
@@ -434,9 +436,11 @@ impl Particles {
         for ia in 0..self.attachments.len() {
             for ib in 0..self.attachments.len() {
                 let (a, b) = (self.attachments[ia], self.attachments[ib]);
-                // Tips squeezing each other hold the same fold.
-                let partners = tips[a.tip].tip_force.is_some_and(|(j, _)| j == b.tip)
-                    || tips[b.tip].tip_force.is_some_and(|(j, _)| j == a.tip);
+                // Tips squeezing each other hold the same fold of a cloth; a cable can lie
+                // in several strands between them, each tip holding its own.
+                let partners = !s.slide_through
+                    && (tips[a.tip].tip_force.is_some_and(|(j, _)| j == b.tip)
+                        || tips[b.tip].tip_force.is_some_and(|(j, _)| j == a.tip));
                 if a.tip == b.tip
                     || partners
                     || limit(&tips[a.tip]) > limit(&tips[b.tip])
