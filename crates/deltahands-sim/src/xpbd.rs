@@ -43,10 +43,10 @@
 //!   what has slid under it, as a new squeeze would. So the body slides under a slipping
 //!   tip, which holds only what touches it. The taut rule also applies between two tips
 //!   squeezing each other, which for the cloth hold one fold but for the cable can each
-//!   hold a strand of their own. The table's friction on the free particles
-//!   then comes after the pull through the pinch, whose threshold is 10% stretch
-//!   ([`PULL_STRETCH`]): a dragged cable's friction (millinewtons) and the link solve's
-//!   residual (2.5%) are no reason for a pinch to give.
+//!   hold a strand of their own. The table's friction on the free particles then comes
+//!   after the pull through the pinch, whose threshold is 10% stretch ([`PULL_STRETCH`]):
+//!   a dragged cable's friction (millinewtons) and the link solve's residual (2.5%) are no
+//!   reason for a pinch to give.
 //!   Nothing is caught from a distance: only particles within `pinch_reach` of a tip's
 //!   surface can attach.
 
@@ -110,11 +110,14 @@ pub struct Surface {
     /// (docs/cable.md).
     pub strict_table: bool,
     /// A slipping pinch lets the body slide under the tip instead of carrying its anchors
-    /// along the body: an anchor that ends a substep more than [`SLIDE_HOLD`] particle diameters beyond
-    /// the catching distance from its tip's centre is let go, and the tip catches what
-    /// has slid under it as a new squeeze would. So a tip holds only what touches it. The
-    /// cable uses it; the cloth, whose scripted folds were tuned on anchors that move
-    /// with a slip, does not (docs/cable.md).
+    /// along the body: an anchor that ends a substep more than [`SLIDE_HOLD`] particle
+    /// diameters beyond the catching distance from its tip's centre is let go, and the tip
+    /// catches what has slid under it as a new squeeze would; so a tip holds only what
+    /// touches it. Two tips squeezing each other are under the taut rule too (each can
+    /// hold a strand of its own), and the table's friction on the free particles comes
+    /// after the pull through the pinch, at [`PULL_STRETCH`]. The cable uses it; the
+    /// cloth, whose scripted folds were tuned on anchors that move with a slip, does not
+    /// (docs/cable.md).
     pub slide_through: bool,
 }
 

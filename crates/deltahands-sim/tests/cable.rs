@@ -2,8 +2,9 @@
 //! end dragged across the table drags the cable; a loop pulled tight does not pass through
 //! itself (and does without self-collision), nor stretches; a cable pulled through a
 //! slipping pinch slides under the tip, which holds only what touches it; nothing is
-//! caught from a distance; a non-finite or torn cable stops the world with a physics error; the per-episode draws stay in
-//! their ranges, repeat with the seed, and every drawn cable lies still and straight.
+//! caught from a distance; a non-finite or torn cable stops the world with a physics
+//! error; the per-episode draws stay in their ranges, repeat with the seed, and every
+//! drawn cable lies still and straight.
 
 use deltahands_sim::cable::{Cable, CableRanges, CableSpec, TipMotion};
 use nalgebra::Vector3;
