@@ -191,6 +191,41 @@ fn alpha_loop(spec: CableSpec) -> Cable {
     Cable::new(spec, &pts)
 }
 
+/// Four tips, two pairs (0 and 1, 2 and 3), moving from `at` to `to`; squeezing each other
+/// with `force[pair]` N when `squeeze`.
+fn two_pairs(
+    at: &[Vector3<f64>],
+    to: &[Vector3<f64>],
+    squeeze: bool,
+    force: [f64; 2],
+) -> Vec<TipMotion> {
+    (0..4)
+        .map(|k| {
+            let mut t = tip(at[k], to[k]);
+            if squeeze {
+                t.tip_force = Some((k ^ 1, force[k / 2]));
+            }
+            t
+        })
+        .collect()
+}
+
+/// Close two pairs on the cable over 30 steps, `centre(k, s)` tip k's centre at the
+/// fraction `s` of the closing; they squeeze once they are closer than two tip radii.
+fn close_two_pairs(
+    c: &mut Cable,
+    centre: impl Fn(usize, f64) -> Vector3<f64>,
+    gap: impl Fn(f64) -> f64,
+    force: [f64; 2],
+) {
+    for n in 1..=30 {
+        let (s0, s1) = ((n - 1) as f64 / 30.0, n as f64 / 30.0);
+        let at: Vec<_> = (0..4).map(|k| centre(k, s0)).collect();
+        let to: Vec<_> = (0..4).map(|k| centre(k, s1)).collect();
+        c.step(DT, G, &two_pairs(&at, &to, gap(s1) < R, force));
+    }
+}
+
 /// Particles held by each of two fingertip pairs (tips 0 and 1, 2 and 3).
 fn held_by_pairs(c: &Cable) -> [usize; 2] {
     let h = c.held_per_tip(4);
@@ -229,23 +264,7 @@ fn pull_loop(spec: CableSpec) -> (Cable, f64) {
         let side = if k.is_multiple_of(2) { -1.0 } else { 1.0 };
         mid[k / 2] + nrm[k / 2] * (side * y(s))
     };
-    let tips = |at: &[Vector3<f64>], to: &[Vector3<f64>], squeeze: bool| -> Vec<TipMotion> {
-        (0..4)
-            .map(|k| {
-                let mut t = tip(at[k], to[k]);
-                if squeeze {
-                    t.tip_force = Some((k ^ 1, 1.0));
-                }
-                t
-            })
-            .collect()
-    };
-    for s in 1..=30 {
-        let (s0, s1) = ((s - 1) as f64 / 30.0, s as f64 / 30.0);
-        let at: Vec<_> = (0..4).map(|k| centre(k, s0)).collect();
-        let to: Vec<_> = (0..4).map(|k| centre(k, s1)).collect();
-        c.step(DT, G, &tips(&at, &to, y(s1) < R));
-    }
+    close_two_pairs(&mut c, centre, y, [1.0, 1.0]);
     assert!(
         held_by_pairs(&c).iter().all(|&h| h > 0),
         "a pair caught nothing: {:?}",
@@ -257,7 +276,7 @@ fn pull_loop(spec: CableSpec) -> (Cable, f64) {
         let to: Vec<_> = (0..4)
             .map(|k| at[k] + Vector3::new(if k < 2 { -1.0 } else { 1.0 } * 0.035 / 250.0, 0.0, 0.0))
             .collect();
-        c.step(DT, G, &tips(&at, &to, true));
+        c.step(DT, G, &two_pairs(&at, &to, true, [1.0, 1.0]));
         at = to;
         least = least.min(c.min_self_distance());
     }
@@ -357,24 +376,8 @@ fn a_cable_pulled_through_a_slipping_pinch_is_held_only_at_the_tips() {
         Vector3::new(p.x, p.y + side * y(s), R)
     };
     let start: Vec<Vector3<f64>> = (0..4).map(|k| centre(k, 1.0)).collect();
-    let tips = |at: &[Vector3<f64>], to: &[Vector3<f64>], squeeze: bool| -> Vec<TipMotion> {
-        (0..4)
-            .map(|k| {
-                let mut t = tip(at[k], to[k]);
-                if squeeze {
-                    t.tip_force = Some((k ^ 1, force[k / 2]));
-                }
-                t
-            })
-            .collect()
-    };
     // Close both pairs.
-    for n in 1..=30 {
-        let (s0, s1) = ((n - 1) as f64 / 30.0, n as f64 / 30.0);
-        let at: Vec<_> = (0..4).map(|k| centre(k, s0)).collect();
-        let to: Vec<_> = (0..4).map(|k| centre(k, s1)).collect();
-        c.step(DT, G, &tips(&at, &to, y(s1) < R));
-    }
+    close_two_pairs(&mut c, centre, y, force);
     assert!(c.attachments().iter().any(|a| a.tip < 2));
     assert!(c.attachments().iter().any(|a| a.tip >= 2));
     // Apart along the cable, 4 cm each way at 4 mm per step.
@@ -385,7 +388,7 @@ fn a_cable_pulled_through_a_slipping_pinch_is_held_only_at_the_tips() {
         let to: Vec<_> = (0..4)
             .map(|k| start[k] + Vector3::new(if k < 2 { -dx } else { dx }, 0.0, 0.0))
             .collect();
-        c.step(DT, G, &tips(&at, &to, true));
+        c.step(DT, G, &two_pairs(&at, &to, true, force));
         at = to;
         for a in c.attachments() {
             let d = (c.positions()[a.particle as usize].cast::<f64>() - at[a.tip]).norm();
