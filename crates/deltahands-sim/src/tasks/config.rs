@@ -97,6 +97,18 @@ impl Common {
                     self.physics.schedule.dt, self.control_dt
                 ),
             ));
+            // Two valid values in the wrong order: either may be the one to change, so
+            // both fields are named.
+            let dt = self.physics.schedule.dt;
+            if self.control_dt.is_finite() && self.control_dt > 0.0 && dt.is_finite() && dt > 0.0 {
+                p.push(Problem::new(
+                    "physics.schedule.dt",
+                    format!(
+                        "must be at most control_dt ({} s), got {dt}",
+                        self.control_dt
+                    ),
+                ));
+            }
         }
         if !(self.action_penalty.is_finite() && self.action_penalty >= 0.0) {
             p.push(Problem::new(
