@@ -58,5 +58,6 @@ nav:
   - Reliability: reliability.md
   - Export to other simulators: export.md
   - Performance: performance.md
+  - Architecture: architecture.md
   - API reference: api.md
   - History: history.md

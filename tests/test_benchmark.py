@@ -22,9 +22,9 @@ pytest.importorskip("scipy")
 
 import deltahands  # noqa: E402
 from deltahands import cli  # noqa: E402
-from deltahands.benchmark import finished, load_suite, plan, run_suite, train_run  # noqa: E402
 from deltahands.errors import ArgumentError, ConfigError  # noqa: E402
-from deltahands.report import auc, read_curve, steps_to, write_report  # noqa: E402
+from deltahands.training.benchmark import finished, load_suite, plan, run_suite, train_run  # noqa: E402
+from deltahands.training.report import auc, read_curve, steps_to  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMOKE = os.path.join(ROOT, "training", "suites", "smoke.yaml")
@@ -80,14 +80,30 @@ def test_smoke_suite_report_has_every_cell_and_finite_numbers(smoke):
     for r in got:
         for k in [k[: -len("_mean")] for k in r if k.endswith("_mean")]:
             lo, m, hi = (float(r[f"{k}_{p}"]) for p in ("low", "mean", "high"))
-            assert all(map(math.isfinite, (lo, m, hi))) and lo - 1e-9 <= m <= hi + 1e-9, (r["task"], r["action_space"], k, lo, m, hi)
-        assert 0 <= float(r["final_success_mean"]) <= 1 and 0 <= float(r["success_auc_mean"]) <= 1 and 0 <= float(r["random_fraction_mean"]) <= 1
-        hand_dims = {"paper-12": 12, "paper-9": 9, "paper-5": 5, "synergy:circle": 3, "synergy:square": 4}[r["action_space"]]
+            assert all(map(math.isfinite, (lo, m, hi))) and lo - 1e-9 <= m <= hi + 1e-9, (
+                r["task"],
+                r["action_space"],
+                k,
+                lo,
+                m,
+                hi,
+            )
+        assert (
+            0 <= float(r["final_success_mean"]) <= 1
+            and 0 <= float(r["success_auc_mean"]) <= 1
+            and 0 <= float(r["random_fraction_mean"]) <= 1
+        )
+        hand_dims = {"paper-12": 12, "paper-9": 9, "paper-5": 5, "synergy:circle": 3, "synergy:square": 4}[
+            r["action_space"]
+        ]
         wrist = 3 if r["task"] == "ClothFold" else 0  # the cloth's wrist moves in x, y, z
         assert int(r["action_dim"]) == hand_dims + wrist
 
     # Each cell names its aids, seeds and commit: the cloth's shipped aids, the others none.
-    assert "- ClothFold, paper-5: seeds [0, 1]; aids: BC on 4 scripted demos (DART noise 0.05, 2 epochs); a BC term during PPO" in md, md
+    assert (
+        "- ClothFold, paper-5: seeds [0, 1]; aids: BC on 4 scripted demos (DART noise 0.05, 2 epochs); a BC "
+        "term during PPO" in md
+    ), md
     assert "- CubeReposition, paper-12: seeds [0, 1]; aids: none; commit `" in md, md
 
     for name in ["aggregates.png", "curves_CubeReposition.png", "curves_CapTwist.png", "curves_ClothFold.png"]:
@@ -99,7 +115,12 @@ def test_smoke_suite_report_has_every_cell_and_finite_numbers(smoke):
     for f in ["config.yaml", "meta.json", "eval.csv", "model.zip", "vecnormalize.pkl", "summary.json"]:
         assert os.path.isfile(os.path.join(run, f)), f
     meta = json.load(open(os.path.join(run, "meta.json")))
-    assert meta["seed"] == 1 and meta["action_dim"] == 3 and meta["git"]["commit"] and meta["versions"]["stable-baselines3"]
+    assert (
+        meta["seed"] == 1
+        and meta["action_dim"] == 3
+        and meta["git"]["commit"]
+        and meta["versions"]["stable-baselines3"]
+    )
     cfg = yaml.safe_load(open(os.path.join(run, "config.yaml")))
     assert cfg["seed"] == 1 and cfg["env"]["control"] == "synergy:circle" and cfg["env"]["hand"] == "paper-9"
     assert cfg["env_id"] == "DeltaHands/CapTwist-v0" and cfg["ppo"]["gamma"] == 0.99  # the cap's shipped config
@@ -137,7 +158,16 @@ def _tiny_suite(path):
                 "env_id": "DeltaHands/CubeReposition-v0",
                 "config": "cube_reposition.yaml",
                 "timesteps": 1024,
-                "set": {"num_envs": 8, "ppo.n_steps": 32, "ppo.batch_size": 128, "ppo.n_epochs": 1, "ppo.policy_kwargs": {"net_arch": [16]}, "eval.every_timesteps": 512, "eval.episodes_during": 4, "eval.episodes_final": 4},
+                "set": {
+                    "num_envs": 8,
+                    "ppo.n_steps": 32,
+                    "ppo.batch_size": 128,
+                    "ppo.n_epochs": 1,
+                    "ppo.policy_kwargs": {"net_arch": [16]},
+                    "eval.every_timesteps": 512,
+                    "eval.episodes_during": 4,
+                    "eval.episodes_final": 4,
+                },
                 "action_spaces": [{"name": "paper-9", "hand": "paper-9"}],
             }
         ],
@@ -151,8 +181,24 @@ def test_killed_suite_resumes_with_only_the_missing_runs(tmp_path):
     suite = _tiny_suite(tmp_path / "tiny.yaml")
     out = str(tmp_path / "out")
     runs = [os.path.join(out, "runs", "cube", "paper-9", f"s{s}") for s in range(3)]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(os.path.dirname(deltahands.__file__)), os.environ.get("PYTHONPATH", "")]))
-    cmd = [sys.executable, "-m", "deltahands.cli", "benchmark", suite, "--out", out, "--no-progress", "--no-report", "--no-random-actions"]
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join(
+            [os.path.dirname(os.path.dirname(deltahands.__file__)), os.environ.get("PYTHONPATH", "")]
+        ),
+    )
+    cmd = [
+        sys.executable,
+        "-m",
+        "deltahands.cli",
+        "benchmark",
+        suite,
+        "--out",
+        out,
+        "--no-progress",
+        "--no-report",
+        "--no-random-actions",
+    ]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.time() + 90
@@ -205,19 +251,40 @@ def test_paper_suite_plan_and_skips(tmp_path):
     assert set(names) == {"cube", "cap", "cloth", "cable"}
     for t, steps in [("cube", 1_000_000), ("cap", 1_000_000), ("cloth", 500_000), ("cable", 1_000_000)]:
         assert names[t]["timesteps"] >= steps
-        assert [s["name"] for s in names[t]["action_spaces"]] == ["paper-12", "paper-9", "paper-5", "synergy:square" if t in ("cloth", "cable") else "synergy:circle"]
+        assert [s["name"] for s in names[t]["action_spaces"]] == [
+            "paper-12",
+            "paper-9",
+            "paper-5",
+            "synergy:square" if t in ("cloth", "cable") else "synergy:circle",
+        ]
     assert len(suite["seeds"]) >= 3
     p = plan(suite, str(tmp_path), tasks=["cube", "cap"])
     assert len(p.runs) == 2 * 4 * 3 and not p.skipped
     assert [r.seed for r in p.runs[:8]] == [0] * 8  # every cell's seed 0 first
     for r in p.runs:  # the shipped config, only the budget, eval frequency, action space and seed set
-        assert r.cfg["ppo"] == yaml.safe_load(open(os.path.join(ROOT, "python", "deltahands", "configs", "cube_reposition.yaml" if r.task == "cube" else "cap_twist.yaml")))["ppo"]
+        assert (
+            r.cfg["ppo"]
+            == yaml.safe_load(
+                open(
+                    os.path.join(
+                        ROOT,
+                        "python",
+                        "deltahands",
+                        "configs",
+                        "cube_reposition.yaml" if r.task == "cube" else "cap_twist.yaml",
+                    )
+                )
+            )["ppo"]
+        )
     with pytest.raises(ArgumentError, match="not in suite"):
         plan(suite, str(tmp_path), tasks=["cube", "nope"])
     # Disjoint action spaces split a suite between processes.
     p = plan(suite, str(tmp_path), tasks=["cloth"], spaces=["paper-5", "synergy:square"])
     assert [(r.space, r.seed) for r in p.runs] == [(s, k) for k in (0, 1, 2) for s in ("paper-5", "synergy:square")]
-    with pytest.raises(ArgumentError, match=r"argument `spaces`: 'synergy:circle' not in suite.*allowed: paper-12, paper-9, paper-5, synergy:square"):
+    with pytest.raises(
+        ArgumentError,
+        match=r"argument `spaces`: 'synergy:circle' not in suite.*allowed: paper-12, paper-9, paper-5, synergy:square",
+    ):
         plan(suite, str(tmp_path), tasks=["cloth"], spaces=["synergy:circle"])
 
     # A task whose env is not registered is skipped with the reason, the others run.

@@ -20,7 +20,9 @@ def test_circle_synergy_drives_the_gait():
 
 
 def test_doing_nothing_does_not_turn_the_cap():
-    env = gym.make_vec("DeltaHands/CapTwist-v0", num_envs=8, vectorization_mode="vector_entry_point", max_episode_steps=100)
+    env = gym.make_vec(
+        "DeltaHands/CapTwist-v0", num_envs=8, vectorization_mode="vector_entry_point", max_episode_steps=100
+    )
     obs, _ = env.reset(seed=3)
     m = env.unwrapped.hand.num_actuators
     hold = (obs[:, :m] / 0.02 * 2 - 1).astype(np.float32)
@@ -46,7 +48,7 @@ def test_levels_and_time_limits(turns):
     pol = CapScriptedPolicy(env)
     obs, _ = env.reset(seed=7)
     assert obs[2 * 9] == pytest.approx(turns)  # target_turns follows the 9 + 9 actuator terms
-    for n in range(limit):
+    for n in range(limit):  # noqa: B007 (read after the loop)
         obs, _, term, trunc, info = env.step(pol(obs))
         if term or trunc:
             break
@@ -63,7 +65,12 @@ def test_free_bottle_and_remove_variants():
     check_env(env.unwrapped, skip_render_check=True)
     from deltahands.envs.cap import time_limit
 
-    assert time_limit(remove=True) > time_limit(1.0) > time_limit(0.5) == gym.spec("DeltaHands/CapTwist-v0").max_episode_steps
+    assert (
+        time_limit(remove=True)
+        > time_limit(1.0)
+        > time_limit(0.5)
+        == gym.make("DeltaHands/CapTwist-v0").spec.max_episode_steps
+    )
 
 
 def test_bad_levels_raise_named_errors():

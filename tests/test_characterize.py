@@ -8,10 +8,12 @@ LINE = re.compile(r"^[^:]+: .+$")
 
 
 def run(*args):
-    r = subprocess.run([sys.executable, "-m", "deltahands.cli", "characterize", *args], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "deltahands.cli", "characterize", *args], capture_output=True, text=True, timeout=300
+    )
     assert r.returncode == 0, r.stderr
     lines = r.stdout.strip().splitlines()
-    assert all(LINE.match(l) for l in lines), lines
+    assert all(LINE.match(line) for line in lines), lines
     return r.stdout
 
 

@@ -106,7 +106,7 @@ def test_levels_observation_options_and_time_limits():
     assert abs(info["normalized_performance"]) < 0.05
     # Two folds: every particle outside the kept quarter pairs with its double mirror.
     assert info["fold_error"] > 0.05
-    assert time_limit(2) > time_limit(1) == gym.spec(ENV).max_episode_steps
+    assert time_limit(2) > time_limit(1) == gym.make(ENV).spec.max_episode_steps
     blind = gym.make(ENV, privileged=False)
     names = [n for n, _, _ in blind.unwrapped.observation_layout]
     assert "cloth_keypoints" in names and "fingertip_forces" not in names

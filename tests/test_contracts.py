@@ -33,7 +33,7 @@ def _flat(d, prefix=""):
 def _same(u, v, what):
     if isinstance(u, np.ndarray) and u.dtype == object:
         assert v.dtype == object and len(u) == len(v), what
-        for a, b in zip(u, v):
+        for a, b in zip(u, v, strict=False):
             assert (a is None) == (b is None), what
             if a is not None:
                 np.testing.assert_array_equal(a, b, err_msg=what)
@@ -63,14 +63,21 @@ def _rollout(env, mode, steps, seed=11):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_native_vector_env_equals_sync_vector_env_in_every_autoreset_mode(env_id, mode):
     n, limit = 3, 6
-    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=2, max_episode_steps=limit, autoreset_mode=mode)
+    native = gym.make_vec(
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        num_threads=2,
+        max_episode_steps=limit,
+        autoreset_mode=mode,
+    )
     assert native.metadata["autoreset_mode"] == mode
     sync = SyncVectorEnv([lambda: gym.make(env_id, max_episode_steps=limit) for _ in range(n)], autoreset_mode=mode)
     a, b = _rollout(native, mode, 40), _rollout(sync, mode, 40)
     assert [x[0] for x in a] == [y[0] for y in b]
     ends = 0
-    for k, (x, y) in enumerate(zip(a, b)):
-        for u, v in zip(x[1:-1], y[1:-1]):
+    for k, (x, y) in enumerate(zip(a, b, strict=False)):
+        for u, v in zip(x[1:-1], y[1:-1], strict=False):
             _same(u, v, f"{x[0]} {k}")
         fx, fy = _flat(x[-1]), _flat(y[-1])
         assert sorted(fx) == sorted(fy), (k, sorted(fx), sorted(fy))
@@ -84,7 +91,9 @@ def test_native_vector_env_equals_sync_vector_env_in_every_autoreset_mode(env_id
 def test_a_termination_on_the_last_step_is_also_a_truncation():
     env_id, n, limit = "DeltaHands/CubeReposition-v0", 16, 5
     native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=limit)
-    sync = SyncVectorEnv([lambda: gym.make(env_id, max_episode_steps=limit) for _ in range(n)], autoreset_mode=AutoresetMode.SAME_STEP)
+    sync = SyncVectorEnv(
+        [lambda: gym.make(env_id, max_episode_steps=limit) for _ in range(n)], autoreset_mode=AutoresetMode.SAME_STEP
+    )
     for env in (native, sync):
         env.reset(seed=3)
     rng = np.random.default_rng(1)
@@ -102,21 +111,42 @@ def test_a_termination_on_the_last_step_is_also_a_truncation():
 def test_gymnasium_vector_observation_wrappers_run_in_next_step_mode():
     from gymnasium.wrappers import vector as vw
 
-    for wrap in (vw.NormalizeObservation, vw.FlattenObservation, lambda e: vw.DtypeObservation(e, np.float64), lambda e: vw.TransformObservation(e, lambda o: 2 * o)):
+    for wrap in (
+        vw.NormalizeObservation,
+        vw.FlattenObservation,
+        lambda e: vw.DtypeObservation(e, np.float64),
+        lambda e: vw.TransformObservation(e, lambda o: 2 * o),
+    ):
         # A new env for each wrapper: in gymnasium 1.2 a vector wrapper that is garbage
         # collected closes the env it wraps (VectorEnv.__del__, which 1.4 no longer has).
-        env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode="NextStep")
+        env = gym.make_vec(
+            "DeltaHands/CubeReposition-v0",
+            num_envs=4,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode="NextStep",
+        )
         w = wrap(env)
         w.reset(seed=0)
         for _ in range(3):
             obs, *_ = w.step(w.action_space.sample())
         assert np.isfinite(obs).all()
     with pytest.raises(dh.ArgumentError, match="autoreset_mode"):
-        gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="sometimes")
+        gym.make_vec(
+            "DeltaHands/CubeReposition-v0",
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode="sometimes",
+        )
 
 
 def test_disabled_mode_refuses_to_step_an_ended_env():
-    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.DISABLED, max_episode_steps=2)
+    env = gym.make_vec(
+        "DeltaHands/CubeReposition-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.DISABLED,
+        max_episode_steps=2,
+    )
     env.reset(seed=0)
     env.step(np.zeros(env.action_space.shape))
     _, _, term, trunc, _ = env.step(np.zeros(env.action_space.shape))
@@ -135,7 +165,9 @@ def test_sb3_renders_and_records_video(tmp_path):
     venv = make_vec_env("DeltaHands/CubeReposition-v0", num_envs=2, seed=0, render_mode="rgb_array")
     venv.reset()
     assert len(venv.get_images()) == 2 and venv.render().shape[-1] == 3
-    rec = VecVideoRecorder(venv, str(tmp_path), record_video_trigger=lambda s: s == 0, video_length=4, name_prefix="cube")
+    rec = VecVideoRecorder(
+        venv, str(tmp_path), record_video_trigger=lambda s: s == 0, video_length=4, name_prefix="cube"
+    )
     rec.reset()
     for _ in range(5):
         rec.step(np.zeros((2, 9), np.float32))
@@ -160,7 +192,7 @@ def test_set_state_of_get_state_continues_identically(env_id, hand):
     acts = rng.uniform(-1, 1, (20,) + env.action_space.shape)
     for a in acts:
         x, y = env.step(a), twin.step(a)
-        for u, v in zip(x[:4], y[:4]):
+        for u, v in zip(x[:4], y[:4], strict=False):
             np.testing.assert_array_equal(u, v)
         fx, fy = _flat(x[4]), _flat(y[4])
         assert sorted(fx) == sorted(fy)
@@ -209,7 +241,8 @@ def _steps_to_end(env):
 
 
 def test_reset_from_a_state_keeps_the_time_limit_right_under_make():
-    env = gym.make("DeltaHands/CapTwist-v0", max_episode_steps=12)
+    # The env's own limit (Rust counts the restored episode's steps); no TimeLimit wrapper.
+    env = gym.make("DeltaHands/CapTwist-v0", task_config={"max_episode_steps": 12})
     env.reset(seed=4)
     for _ in range(5):
         env.step(np.zeros(9))
@@ -221,8 +254,7 @@ def test_reset_from_a_state_keeps_the_time_limit_right_under_make():
     env.step(np.zeros(9))
     dh.envs.set_state(env, state)
     assert _steps_to_end(env) == (12 - 5, True)
-    # Mid-episode, through the unwrapped env's own set_state: the env truncates itself at
-    # the wrapper's limit (Gymnasium 1.x gives the unwrapped env a spec without one).
+    # Mid-episode, through the unwrapped env's own set_state.
     env.reset(seed=4)
     env.step(np.zeros(9))
     env.unwrapped.set_state(state)
@@ -234,7 +266,7 @@ def _continues(a, b, steps=12):
     for _ in range(steps):
         act = rng.uniform(-1, 1, a.action_space.shape).astype(np.float32)
         x, y = a.step(act), b.step(act)
-        for u, v in zip(x[:4], y[:4]):
+        for u, v in zip(x[:4], y[:4], strict=False):
             np.testing.assert_array_equal(np.asarray(u), np.asarray(v))
 
 
@@ -245,20 +277,30 @@ def test_every_env_kind_copies_and_continues_identically(dumps):
     hand = dh.HandSpec.preset("paper-5")
     envs = [
         gym.make("DeltaHands/ClothFold-v0", hand=hand),
-        gym.make_vec("DeltaHands/CapTwist-v0", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="NextStep", max_episode_steps=4),
+        gym.make_vec(
+            "DeltaHands/CapTwist-v0",
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode="NextStep",
+            max_episode_steps=4,
+        ),
         make_vec_env("DeltaHands/CubeReposition-v0", num_envs=2, seed=1, max_episode_steps=5),
     ]
     for env in envs:
         env.reset() if isinstance(env, dh.sb3.DeltaHandsVecEnv) else env.reset(seed=2)
         for _ in range(3):
-            env.step(np.zeros(env.action_space.shape, np.float32) + 0.3 if not isinstance(env, dh.sb3.DeltaHandsVecEnv) else np.full((2, 9), 0.3, np.float32))
+            env.step(
+                np.zeros(env.action_space.shape, np.float32) + 0.3
+                if not isinstance(env, dh.sb3.DeltaHandsVecEnv)
+                else np.full((2, 9), 0.3, np.float32)
+            )
         twin = copy.deepcopy(env) if dumps is None else pickle.loads(dumps(env))
         if isinstance(env, dh.sb3.DeltaHandsVecEnv):
             rng = np.random.default_rng(0)
             for _ in range(8):
                 a = rng.uniform(-1, 1, (2, 9)).astype(np.float32)
                 x, y = env.step(a), twin.step(a)
-                for u, v in zip(x[:3], y[:3]):
+                for u, v in zip(x[:3], y[:3], strict=False):
                     np.testing.assert_array_equal(u, v)
         else:
             _continues(env, twin)
@@ -277,7 +319,9 @@ def test_spec_round_trips_with_a_hand_spec():
 
 
 def test_a_pickled_env_continues_identically_in_another_process(tmp_path):
-    env = gym.make_vec("DeltaHands/ClothFold-v0", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=9)
+    env = gym.make_vec(
+        "DeltaHands/ClothFold-v0", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=9
+    )
     env.reset(seed=5)
     for _ in range(4):
         env.step(np.full(env.action_space.shape, 0.2, np.float32))

@@ -2,7 +2,7 @@
 presets, either build and step every task without a physics error or are refused up front
 with a `ConfigError` that names the field.
 
-A few dozen specs with a fixed seed run here; `python -m deltahands.design_space --specs N`
+A few dozen specs with a fixed seed run here; `python -m deltahands.tools.design_space --specs N`
 is the long mode (docs/reliability.md has its figures)."""
 
 import re
@@ -11,8 +11,8 @@ import gymnasium as gym
 import pytest
 
 import deltahands as dh
-from deltahands import design_space as ds
 from deltahands import tasks
+from deltahands.tools import design_space as ds
 
 SEED = 20261220
 SPECS = 40
@@ -50,7 +50,9 @@ def test_the_generator_covers_the_design_space():
 
 def test_every_spec_steps_every_task_or_is_refused_with_a_named_field(results):
     bad = [r for r in results if r["outcome"] not in ("ok", "refused")]
-    assert not bad, "\n\n".join(f"spec {r['spec']} on {r['task']}: {r['outcome']}: {r['detail']}\n{r.get('toml', '')}" for r in bad)
+    assert not bad, "\n\n".join(
+        f"spec {r['spec']} on {r['task']}: {r['outcome']}: {r['detail']}\n{r.get('toml', '')}" for r in bad
+    )
     for r in results:
         if r["outcome"] == "refused":
             assert re.match(r"invalid configuration: [a-z_\[\]0-9.]+: ", r["detail"]), r

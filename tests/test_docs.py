@@ -27,7 +27,11 @@ def test_pages_with_code_are_found():
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_docs_python_blocks_run(page, tmp_path):
-    missing = [m for m in re.findall(r"<!-- docs test needs: ([\w.]+) -->", page.read_text()) if importlib.util.find_spec(m) is None]
+    missing = [
+        m
+        for m in re.findall(r"<!-- docs test needs: ([\w.]+) -->", page.read_text())
+        if importlib.util.find_spec(m) is None
+    ]
     if missing:
         pytest.skip(f"{page.name} needs {', '.join(missing)}, an optional extra, which is not installed")
     code = "\n".join(f"exec(compile({b!r}, {f'{page.name} block {k}'!r}, 'exec'))" for k, b in enumerate(blocks(page)))

@@ -25,8 +25,25 @@ from deltahands.envs import ENV_IDS
 
 DOCUMENTED = (dh.ArgumentError, dh.UnknownNameError, dh.ConfigError, dh.ClosedEnvironmentError, gym.error.ResetNeeded)
 
-VALID_KWARGS = [{}, {"hand": "paper-12"}, {"hand": "paper-5"}, {"control": "fingertips"}, {"action_mode": "delta"}, {"max_episode_steps": 7}, {"render_mode": "rgb_array"}]
-INVALID_KWARGS = [{"hand": "paper-7"}, {"control": "synergy:nope"}, {"action_mode": "fast"}, {"bogus": 1}, {"num_threads": 0}, {"render_mode": "human-ish"}, {"task_config": {"nope": 1}}, {"hand": 3}]
+VALID_KWARGS = [
+    {},
+    {"hand": "paper-12"},
+    {"hand": "paper-5"},
+    {"control": "fingertips"},
+    {"action_mode": "delta"},
+    {"max_episode_steps": 7},
+    {"render_mode": "rgb_array"},
+]
+INVALID_KWARGS = [
+    {"hand": "paper-7"},
+    {"control": "synergy:nope"},
+    {"action_mode": "fast"},
+    {"bogus": 1},
+    {"num_threads": 0},
+    {"render_mode": "human-ish"},
+    {"task_config": {"nope": 1}},
+    {"hand": 3},
+]
 
 
 def _actions(kind, shape, rng):
@@ -90,10 +107,17 @@ class EnvMachine(RuleBasedStateMachine):
             self.env.close()
         self.env, self.closed, self.reset_done, self.saved = env, False, False, None
 
-    @rule(seed=st.one_of(st.none(), st.integers(0, 2**64 - 1), st.sampled_from([-1, 2**64, 1.5, True])), options=st.sampled_from([None, {}, "saved", b"garbage"]))
+    @rule(
+        seed=st.one_of(st.none(), st.integers(0, 2**64 - 1), st.sampled_from([-1, 2**64, 1.5, True])),
+        options=st.sampled_from([None, {}, "saved", b"garbage"]),
+    )
     def reset(self, seed, options):
         bad_seed = seed is not None and (isinstance(seed, (bool, float)) or not 0 <= seed < 2**64)
-        opts = {"state": self.saved} if options == "saved" and self.saved is not None else ({"state": options} if isinstance(options, bytes) else (options if options != "saved" else None))
+        opts = (
+            {"state": self.saved}
+            if options == "saved" and self.saved is not None
+            else ({"state": options} if isinstance(options, bytes) else (options if options != "saved" else None))
+        )
         bad = bad_seed or self.closed or (opts is not None and opts.get("state") == b"garbage")
         out = self._call(lambda: self.env.reset(seed=seed, options=opts), must_fail=bad)
         if out is not None:
@@ -102,7 +126,11 @@ class EnvMachine(RuleBasedStateMachine):
             assert isinstance(info, dict)
             self.reset_done = True
 
-    @rule(kind=st.sampled_from(["valid", "valid", "valid", "out_of_range", "wrong_shape", "wrong_dtype", "nan", "inf", "list"]))
+    @rule(
+        kind=st.sampled_from(
+            ["valid", "valid", "valid", "out_of_range", "wrong_shape", "wrong_dtype", "nan", "inf", "list"]
+        )
+    )
     def step(self, kind):
         a = _actions(kind, self.env.action_space.shape, self.rng)
         bad = kind in ("wrong_shape", "wrong_dtype", "nan", "inf") or self.closed or not self.reset_done
@@ -148,5 +176,11 @@ class EnvMachine(RuleBasedStateMachine):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_env_api_state_machine(env_id):
     machine = type(f"Machine_{env_id.split('/')[-1].replace('-', '_')}", (EnvMachine,), {"env_id": env_id})
-    machine.TestCase.settings = settings(max_examples=12, stateful_step_count=15, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck))
+    machine.TestCase.settings = settings(
+        max_examples=12,
+        stateful_step_count=15,
+        derandomize=True,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+    )
     machine.TestCase().runTest()

@@ -62,9 +62,9 @@ def test_vector_env_equals_sync_vector_env_of_single_envs(env_id, hand):
     b = _rollout_vec(sync, 60, np.random.default_rng(0))
     assert len(a) == len(b)
     finals = 0
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=False):
         assert x[0] == y[0]
-        for u, v in zip(x[1:], y[1:]):
+        for u, v in zip(x[1:], y[1:], strict=False):
             np.testing.assert_array_equal(u, v)
         finals += x[0] == "final"
     assert finals > 0, "the rollout should end some episodes"
@@ -83,10 +83,10 @@ def test_same_seed_same_rollout_any_thread_count(env_id):
         return trace
 
     a, b = run(1, 3), run(2, 3)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=False):
         np.testing.assert_array_equal(x, y)
     c = run(1, 4)
-    assert any(not np.array_equal(x, y) for x, y in zip(a, c))
+    assert any(not np.array_equal(x, y) for x, y in zip(a, c, strict=False))
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -147,7 +147,9 @@ def test_a_rust_panic_is_an_internal_error_and_the_env_refuses_more_calls(env_id
     # PanicException is a BaseException).
     assert isinstance(e.value, dh.DeltaHandsError) and isinstance(e.value, RuntimeError)
     for again in (call, lambda: env.unwrapped.get_state(0)):
-        with pytest.raises(dh.InternalError, match=rf"unusable since an internal error \({when}: env 2: injected panic"):
+        with pytest.raises(
+            dh.InternalError, match=rf"unusable since an internal error \({when}: env 2: injected panic"
+        ):
             again()
     env.close()
     # Other envs are unaffected.
@@ -276,7 +278,9 @@ def test_rendering(env_id):
 def test_delta_mode_synergy_starts_from_the_reset_pose(env_id, control):
     # Delta mode starts from the latent closest to the reset's actuators, so a zero action
     # holds the reset pose (the cube's grasp) instead of jumping to the latent's mid-range.
-    env = gym.make_vec(env_id, num_envs=8, vectorization_mode="vector_entry_point", control=control, action_mode="delta")
+    env = gym.make_vec(
+        env_id, num_envs=8, vectorization_mode="vector_entry_point", control=control, action_mode="delta"
+    )
     obs, _ = env.reset(seed=0)
     m = env.unwrapped.hand.num_actuators
     start = obs[:, :m].copy()

@@ -114,14 +114,17 @@ def test_the_urdf_tree_and_sidecar_reproduce_the_fk_with_the_loops_closed(tmp_pa
     """PyBullet parses the URDF (a maintained parser) and gives the tree's link frames;
     the sidecar's loops are closed here by Gauss-Newton over each finger's passive joints."""
     import pybullet as p
-
     from test_export_mujoco import db15_dl55
 
     hand = db15_dl55() if name == "db15-dl55" else dh.HandSpec.preset(name)
     urdf = export(hand, "urdf", tmp_path / "h.urdf")[0]
     loops = json.loads(sidecar_path(urdf).read_text())
     # Shared carriages follow their actuator through <mimic>, as the sidecar lists them.
-    mimic = {j.get("name"): j.find("mimic").get("joint") for j in ET.parse(urdf).getroot().iter("joint") if j.find("mimic") is not None}
+    mimic = {
+        j.get("name"): j.find("mimic").get("joint")
+        for j in ET.parse(urdf).getroot().iter("joint")
+        if j.find("mimic") is not None
+    }
     for act in loops["actuators"]:
         assert all(mimic[j] == act["joints"][0] for j in act["joints"][1:])
     client = p.connect(p.DIRECT)
@@ -142,16 +145,21 @@ def test_the_urdf_tree_and_sidecar_reproduce_the_fk_with_the_loops_closed(tmp_pa
             return pos + rot @ np.asarray(local)
 
         def set_joints(names, values):
-            for n, v in zip(names, values):
+            for n, v in zip(names, values, strict=False):
                 p.resetJointState(body, index[n], float(v), physicsClientId=client)
 
         stroke = hand.actuator_stroke
         m = hand.num_actuators
-        poses = [np.zeros(m), stroke.copy(), stroke * ((np.arange(m) * 7 + 3) % 11) / 10, stroke * ((np.arange(m) * 5 + 1) % 9) / 8]
+        poses = [
+            np.zeros(m),
+            stroke.copy(),
+            stroke * ((np.arange(m) * 7 + 3) % 11) / 10,
+            stroke * ((np.arange(m) * 5 + 1) % 9) / 8,
+        ]
         _, finger_rot = hand.finger_frames()
         errors = []
         for a in poses:
-            for act, v in zip(loops["actuators"], a):
+            for act, v in zip(loops["actuators"], a, strict=False):
                 set_joints(act["joints"], [v] * len(act["joints"]))
             fk = hand.fk(a)
             for k in range(hand.num_fingers):
@@ -160,8 +168,13 @@ def test_the_urdf_tree_and_sidecar_reproduce_the_fk_with_the_loops_closed(tmp_pa
                 assert len(passive) == 12 and len(mine) == 5
 
                 def residual(q):
-                    set_joints(passive, q)
-                    return np.concatenate([point(c["parent_link"], c["parent_point"]) - point(c["child_link"], c["child_point"]) for c in mine])
+                    set_joints(passive, q)  # noqa: B023 (called in this iteration)
+                    return np.concatenate(
+                        [
+                            point(c["parent_link"], c["parent_point"]) - point(c["child_link"], c["child_point"])
+                            for c in mine  # noqa: B023
+                        ]
+                    )
 
                 q = np.zeros(len(passive))
                 for _ in range(60):

@@ -27,7 +27,9 @@ CARRIAGE_TOL = 0.1e-3  # m
 def db15_dl55():
     """A non-paper geometry: D_b = 15 mm, D_l = 55 mm, on the paper-9 topology."""
     toml = dh.HandSpec.preset("paper-9").to_toml()
-    toml = toml.replace("base_radius = 0.02\n", "base_radius = 0.015\n").replace("link_length = 0.045\n", "link_length = 0.055\n")
+    toml = toml.replace("base_radius = 0.02\n", "base_radius = 0.015\n").replace(
+        "link_length = 0.045\n", "link_length = 0.055\n"
+    )
     hand = dh.HandSpec.from_toml(toml.replace('name = "paper-9"', 'name = "db15-dl55"'))
     assert hand.geometry(0)["base_radius"] == 0.015 and hand.geometry(0)["link_length"] == 0.055
     return hand

@@ -29,7 +29,7 @@ def lp_force_closure(points, normals, center, rho, mu=0.5, m=8):
     from scipy.optimize import linprog
 
     w = []
-    for p, n in zip(points, normals):
+    for p, n in zip(points, normals, strict=False):
         a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
         t1 = np.cross(n, a)
         t1 /= np.linalg.norm(t1)
@@ -45,7 +45,14 @@ def lp_force_closure(points, normals, center, rho, mu=0.5, m=8):
     a_eq = np.vstack([np.c_[w.T, np.zeros(6)], np.r_[np.ones(k), 0.0]])
     b_eq = np.r_[np.zeros(6), 1.0]
     a_ub = np.c_[-np.eye(k), np.ones(k)]
-    res = linprog(np.r_[np.zeros(k), -1.0], A_ub=a_ub, b_ub=np.zeros(k), A_eq=a_eq, b_eq=b_eq, bounds=[(0, None)] * k + [(None, None)])
+    res = linprog(
+        np.r_[np.zeros(k), -1.0],
+        A_ub=a_ub,
+        b_ub=np.zeros(k),
+        A_eq=a_eq,
+        b_eq=b_eq,
+        bounds=[(0, None)] * k + [(None, None)],
+    )
     return res.status == 0 and -res.fun > 1e-9
 
 
@@ -133,7 +140,10 @@ def test_sampled_contacts_reproduce_their_quality():
 def run_cli(*args, env=None):
     r = subprocess.run(
         [sys.executable, "-m", "deltahands.cli", "grasp", "--no-progress", *args],
-        capture_output=True, text=True, timeout=300, env={**os.environ, **(env or {})},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, **(env or {})},
     )
     assert r.returncode == 0, r.stderr
     return r.stdout
@@ -141,7 +151,9 @@ def run_cli(*args, env=None):
 
 def test_cli_table_json_plot_and_thread_invariance(tmp_path):
     common = ["--objects", "013", "010", "--samples", "160", "--seed", "3"]
-    out = run_cli(*common, "--json", str(tmp_path / "a.json"), "--plot", str(tmp_path / "a.png"), env={"RAYON_NUM_THREADS": "2"})
+    out = run_cli(
+        *common, "--json", str(tmp_path / "a.json"), "--plot", str(tmp_path / "a.png"), env={"RAYON_NUM_THREADS": "2"}
+    )
     assert "| # force closure | paper-5 |" in out and "| 5/9 ratio | force closures |" in out
     assert re.search(r"5/9 force-closure ratio over \d+ objects", out)
     assert re.search(r"wall time: [0-9.]+ s", out)
@@ -157,7 +169,12 @@ def test_cli_table_json_plot_and_thread_invariance(tmp_path):
 
 
 def test_cli_rejects_unknown_names():
-    r = subprocess.run([sys.executable, "-m", "deltahands.cli", "grasp", "--objects", "nope", "--samples", "10"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "deltahands.cli", "grasp", "--objects", "nope", "--samples", "10"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "unknown object" in r.stderr
 
 

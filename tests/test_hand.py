@@ -12,7 +12,12 @@ PAPER = ["paper-12", "paper-9", "paper-5"]
 def test_presets_are_the_documented_ones():
     assert set(PRESETS) == {"paper-12", "paper-9", "paper-5", "one-finger", "two-finger", "three-finger", "six-finger"}
     assert [dh.HandSpec.preset(p).num_actuators for p in PAPER] == [12, 9, 5]
-    assert [dh.HandSpec.preset(p).num_fingers for p in ["one-finger", "two-finger", "three-finger", "six-finger"]] == [1, 2, 3, 6]
+    assert [dh.HandSpec.preset(p).num_fingers for p in ["one-finger", "two-finger", "three-finger", "six-finger"]] == [
+        1,
+        2,
+        3,
+        6,
+    ]
 
 
 def test_paper9_projection_equals_the_papers_p():
@@ -125,7 +130,9 @@ def test_invalid_fields_raise_config_error_naming_them(field, edit):
 
 def test_all_problems_reported_at_once():
     text = dh.HandSpec.preset("paper-9").to_toml()
-    text = in_section("tip", "radius = 0.006", "radius = 0.0")(text.replace("link_length = 0.045", "link_length = -1.0", 1))
+    text = in_section("tip", "radius = 0.006", "radius = 0.0")(
+        text.replace("link_length = 0.045", "link_length = -1.0", 1)
+    )
     with pytest.raises(dh.ConfigError) as info:
         dh.HandSpec.from_toml(text)
     assert "geometry.link_length" in str(info.value) and "tip.radius" in str(info.value)

@@ -15,13 +15,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import deltahands as dh
-from deltahands.benchmark import load_suite
-from deltahands.train import load_config
+from deltahands.training.benchmark import load_suite
+from deltahands.training.train import load_config
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED = resources.files("deltahands.configs").joinpath("cube_reposition.yaml").read_text()
 SUITE = open(os.path.join(ROOT, "training", "suites", "smoke.yaml")).read()
-FAST = settings(max_examples=150, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FAST = settings(
+    max_examples=150, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 SYNTAX = re.compile(r"invalid YAML at line \d+, column \d+: ")
 
 
@@ -45,15 +47,27 @@ def _mutate(text, data):
         i = data.draw(st.integers(0, len(text)))
         kind = data.draw(st.sampled_from(["delete", "insert", "value"]))
         if kind == "delete":
-            text = text[:i] + text[i + data.draw(st.integers(1, 30)):]
+            text = text[:i] + text[i + data.draw(st.integers(1, 30)) :]
         elif kind == "insert":
-            text = text[:i] + data.draw(st.sampled_from([":", "- ", "[", "]", "{", "}", "\n", "  ", "&a ", "*a", "!!str ", "'", '"', "#", "? ", "---\n"])) + text[i:]
+            text = (
+                text[:i]
+                + data.draw(
+                    st.sampled_from(
+                        [":", "- ", "[", "]", "{", "}", "\n", "  ", "&a ", "*a", "!!str ", "'", '"', "#", "? ", "---\n"]
+                    )
+                )
+                + text[i:]
+            )
         else:
             values = list(re.finditer(r": ([^\n#]+)", text))
             if values:
                 m = data.draw(st.sampled_from(values))
-                new = data.draw(st.sampled_from(["-1", "0", "1e999", ".nan", "yes", "null", "[]", "{}", "abc", "2.5", "'7'", "[1, x]"]))
-                text = text[: m.start(1)] + new + text[m.end(1):]
+                new = data.draw(
+                    st.sampled_from(
+                        ["-1", "0", "1e999", ".nan", "yes", "null", "[]", "{}", "abc", "2.5", "'7'", "[1, x]"]
+                    )
+                )
+                text = text[: m.start(1)] + new + text[m.end(1) :]
     return text
 
 
@@ -71,8 +85,38 @@ def test_mutated_shipped_files_are_config_errors(loader, doc, data, tmp_path):
     _read(loader, _mutate(doc, data), tmp_path)
 
 
-KEYS = ["seed", "num_envs", "total_timesteps", "ppo.n_steps", "ppo.batch_size", "ppo.gamma", "ppo.learning_rate", "ppo.nope", "eval.every_timesteps", "eval.seed", "normalize.obs", "normalize.clip_obs", "checkpoint.every_timesteps", "aids.bc.enabled", "aids.bc.epochs", "aids.curriculum.fraction", "aids.demos.noise", "aids.nope.x", "env.hand", "nope", "ppo.policy_kwargs"]
-VALUES = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8), st.lists(st.integers(), max_size=3), st.dictionaries(st.text(max_size=4), st.integers(), max_size=2))
+KEYS = [
+    "seed",
+    "num_envs",
+    "total_timesteps",
+    "ppo.n_steps",
+    "ppo.batch_size",
+    "ppo.gamma",
+    "ppo.learning_rate",
+    "ppo.nope",
+    "eval.every_timesteps",
+    "eval.seed",
+    "normalize.obs",
+    "normalize.clip_obs",
+    "checkpoint.every_timesteps",
+    "aids.bc.enabled",
+    "aids.bc.epochs",
+    "aids.curriculum.fraction",
+    "aids.demos.noise",
+    "aids.nope.x",
+    "env.hand",
+    "nope",
+    "ppo.policy_kwargs",
+]
+VALUES = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=4), st.integers(), max_size=2),
+)
 
 
 @FAST
@@ -103,9 +147,12 @@ def test_syntax_and_field_errors_say_where(tmp_path):
     s = yaml.safe_load(SUITE)
     s["tasks"][0]["set"]["ppo.n_steps"] = 0
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(s))
-    from deltahands.benchmark import plan
+    from deltahands.training.benchmark import plan
 
-    with pytest.raises(dh.ConfigError, match=r"suite 'smoke', task 'cube', action space 'paper-12': ppo\.n_steps: expected an integer >= 1, got 0"):
+    with pytest.raises(
+        dh.ConfigError,
+        match=r"suite 'smoke', task 'cube', action space 'paper-12': ppo\.n_steps: expected an integer >= 1, got 0",
+    ):
         plan(load_suite(str(tmp_path / "s.yaml")), str(tmp_path / "out"))
     for t in ("cube", "cap", "cloth"):  # the shipped configs pass
         load_config(None, task=t)

@@ -9,7 +9,6 @@ runners (NamespaceNotFound in the workers), the env class with RLlib's positiona
 mode, which the last test shows the length check would catch)."""
 
 import json
-import os
 import subprocess
 import sys
 
@@ -21,8 +20,8 @@ ray = pytest.importorskip("ray")
 pytest.importorskip("ray.rllib")
 
 import deltahands as dh  # noqa: E402
-import deltahands.rllib as dr  # noqa: E402
-from deltahands.train import load_config  # noqa: E402
+import deltahands.training.rllib as dr  # noqa: E402
+from deltahands.training.train import load_config  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -42,12 +41,21 @@ def cluster():
 
 def cap_config(**overrides):
     """The cap's shipped config, cut to seconds: 4 envs, 20-step fragments and episodes."""
-    small = {"num_envs": 4, "env.max_episode_steps": 20, "ppo.n_steps": 20, "ppo.batch_size": 40, "ppo.n_epochs": 1, "ppo.policy_kwargs.net_arch": [32, 32]}
+    small = {
+        "num_envs": 4,
+        "env.max_episode_steps": 20,
+        "ppo.n_steps": 20,
+        "ppo.batch_size": 40,
+        "ppo.n_epochs": 1,
+        "ppo.policy_kwargs.net_arch": [32, 32],
+    }
     return load_config(None, {**small, **overrides}, task="cap")
 
 
 def runner_nodes(algo):
-    return algo.env_runner_group.foreach_env_runner(lambda w: ray.get_runtime_context().get_node_id(), local_env_runner=False)
+    return algo.env_runner_group.foreach_env_runner(
+        lambda w: ray.get_runtime_context().get_node_id(), local_env_runner=False
+    )
 
 
 def test_every_task_is_registered_with_tune():
@@ -74,27 +82,63 @@ def test_the_creator_returns_the_native_vector_env_in_next_step_mode():
 
 def test_env_runners_get_disjoint_seeds():
     """RLlib resets runner k with seed + k: its batch is then slice k of one batch."""
-    whole, _ = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=9, vectorization_mode="vector_entry_point").reset(seed=21)
+    whole, _ = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=9, vectorization_mode="vector_entry_point").reset(
+        seed=21
+    )
     for k in range(3):
         obs, _ = dr.make_env("DeltaHands/CubeReposition-v0", {"num_envs": 3}).reset(seed=7 + k)
         assert np.array_equal(obs, whole[3 * k : 3 * k + 3])
 
 
 def test_the_ppo_config_comes_from_the_task_yaml():
-    cfg = load_config(None, {"rllib": {"training": {"kl_coeff": 0.3}, "rl_module": {"model_config": {"fcnet_activation": "relu"}}}}, task="cube")
+    cfg = load_config(
+        None,
+        {"rllib": {"training": {"kl_coeff": 0.3}, "rl_module": {"model_config": {"fcnet_activation": "relu"}}}},
+        task="cube",
+    )
     s = dr.rllib_settings(cfg, num_env_runners=3)
     p = cfg["ppo"]
-    assert s["environment"] == {"env": "DeltaHands/CubeReposition-v0", "env_config": cfg["env"], "normalize_actions": False, "clip_actions": False}
+    assert s["environment"] == {
+        "env": "DeltaHands/CubeReposition-v0",
+        "env_config": cfg["env"],
+        "normalize_actions": False,
+        "clip_actions": False,
+    }
     assert s["env_runners"]["num_envs_per_env_runner"] == 22  # 64 envs over 3 runners, rounded up
     assert s["env_runners"]["rollout_fragment_length"] == p["n_steps"]
     t = s["training"]
     assert t["train_batch_size_per_learner"] == p["n_steps"] * 22 * 3
-    assert (t["lr"], t["gamma"], t["lambda_"], t["clip_param"], t["minibatch_size"], t["num_epochs"]) == (p["learning_rate"], p["gamma"], p["gae_lambda"], p["clip_range"], p["batch_size"], p["n_epochs"])
-    assert (t["entropy_coeff"], t["vf_loss_coeff"], t["grad_clip"], t["vf_clip_param"], t["use_kl_loss"], t["kl_coeff"]) == (p["ent_coef"], p["vf_coef"], p["max_grad_norm"], float("inf"), False, 0.3)
-    assert s["rl_module"]["model_config"] == {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "vf_share_layers": False, "free_log_std": True}
+    assert (t["lr"], t["gamma"], t["lambda_"], t["clip_param"], t["minibatch_size"], t["num_epochs"]) == (
+        p["learning_rate"],
+        p["gamma"],
+        p["gae_lambda"],
+        p["clip_range"],
+        p["batch_size"],
+        p["n_epochs"],
+    )
+    assert (
+        t["entropy_coeff"],
+        t["vf_loss_coeff"],
+        t["grad_clip"],
+        t["vf_clip_param"],
+        t["use_kl_loss"],
+        t["kl_coeff"],
+    ) == (p["ent_coef"], p["vf_coef"], p["max_grad_norm"], float("inf"), False, 0.3)
+    assert s["rl_module"]["model_config"] == {
+        "fcnet_hiddens": [256, 256],
+        "fcnet_activation": "relu",
+        "vf_share_layers": False,
+        "free_log_std": True,
+    }
     assert (s["log_std_init"], s["observation_filter"], s["debugging"]["seed"]) == (-1.0, {"clip_by_value": 10.0}, 0)
     config = dr.ppo_config(cfg, 3)
-    assert (config.env, config.num_env_runners, config.gym_env_vectorize_mode, config.lr, config.kl_coeff) == ("DeltaHands/CubeReposition-v0", 3, "vector_entry_point", p["learning_rate"], 0.3)
+    assert (config.env, config.num_env_runners, config.gym_env_vectorize_mode, config.lr, config.kl_coeff) == (
+        "DeltaHands/CubeReposition-v0",
+        3,
+        "vector_entry_point",
+        p["learning_rate"],
+        0.3,
+    )
     assert dr.rllib_settings(cfg, 0)["env_runners"]["num_envs_per_env_runner"] == 64
     with pytest.raises(dh.ArgumentError, match="num_env_runners"):
         dr.rllib_settings(cfg, -1)
@@ -105,7 +149,10 @@ def test_the_ppo_config_comes_from_the_task_yaml():
     [
         ({"ppo.use_sde": True}, "use_sde"),
         ({"ppo.policy_kwargs.ortho_init": False}, "ortho_init"),
-        ({"num_envs": 8}, r"ppo.batch_size \(2048\) must be at most the train batch, ppo.n_steps x num_envs \(64 x 8 = 512\)"),
+        (
+            {"num_envs": 8},
+            r"ppo.batch_size \(2048\) must be at most the train batch, ppo.n_steps x num_envs \(64 x 8 = 512\)",
+        ),
         ({"rllib": {"sampling": {}}}, "allowed methods"),
         ({"rllib": {"training": {"no_such_argument": 1}}}, r"PPOConfig.training\(\)"),
     ],
@@ -133,7 +180,9 @@ def test_plain_id_on_remote_env_runners(cluster):
     algo = config.build_algo()
     try:
         assert len(set(runner_nodes(algo))) == 2
-        assert algo.env_runner_group.foreach_env_runner(lambda w: w.env.unwrapped.envs[0].unwrapped.num_threads, local_env_runner=False) == [1, 1]
+        assert algo.env_runner_group.foreach_env_runner(
+            lambda w: w.env.unwrapped.envs[0].unwrapped.num_threads, local_env_runner=False
+        ) == [1, 1]
         returns = [algo.train()["env_runners"]["episode_return_mean"] for _ in range(3)]
         assert np.isfinite(returns).all()
     finally:
@@ -146,26 +195,71 @@ def test_train_command_on_the_cluster(cluster, tmp_path, capsys):
     it scores what the run scored, `deltahands enjoy` replays it and `deltahands evaluate`
     evaluates it (deterministic and stochastic)."""
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "deltahands.cli", "train", "--backend", "rllib", "--address", cluster.address, "--num-env-runners", "2", "--timesteps", "1500", "--run-dir", str(run), "--no-progress"]
-    cmd += ["--set", "num_envs=8", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=256", "--set", "eval.every_timesteps=1000", "--set", "eval.episodes_during=8", "--set", "eval.episodes_final=16"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "deltahands.cli",
+        "train",
+        "--backend",
+        "rllib",
+        "--address",
+        cluster.address,
+        "--num-env-runners",
+        "2",
+        "--timesteps",
+        "1500",
+        "--run-dir",
+        str(run),
+        "--no-progress",
+    ]
+    cmd += [
+        "--set",
+        "num_envs=8",
+        "--set",
+        "ppo.n_steps=64",
+        "--set",
+        "ppo.batch_size=256",
+        "--set",
+        "eval.every_timesteps=1000",
+        "--set",
+        "eval.episodes_during=8",
+        "--set",
+        "eval.episodes_final=16",
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-6000:]
     assert "success rate on 16 held-out episodes" in r.stdout
-    for f in ["config.yaml", "rllib.yaml", "eval.csv", "progress.csv", "learning_curve.png", "summary.json", "checkpoint/rllib_checkpoint.json"]:
+    for f in [
+        "config.yaml",
+        "rllib.yaml",
+        "eval.csv",
+        "progress.csv",
+        "learning_curve.png",
+        "summary.json",
+        "checkpoint/rllib_checkpoint.json",
+    ]:
         assert (run / f).exists(), f
     s = json.loads((run / "summary.json").read_text())
-    assert (s["backend"], s["num_env_runners"], s["num_envs_per_env_runner"], s["ray_nodes"], s["env_runner_nodes"]) == ("rllib", 2, 4, 2, 2)
+    assert (
+        s["backend"],
+        s["num_env_runners"],
+        s["num_envs_per_env_runner"],
+        s["ray_nodes"],
+        s["env_runner_nodes"],
+    ) == ("rllib", 2, 4, 2, 2)
     assert s["timesteps"] >= 1500
     rows = (run / "progress.csv").read_text().splitlines()
     assert len(rows) == 1 + 3 and all(np.isfinite(float(x.split(",")[2])) for x in rows[1:])
     curve = (run / "eval.csv").read_text().splitlines()
-    assert curve[0] == "timesteps,success_rate,goal_distance,wall_time" and len(curve) == 1 + 3  # at 0, after 1000, final
+    assert (
+        curve[0] == "timesteps,success_rate,goal_distance,wall_time" and len(curve) == 1 + 3
+    )  # at 0, after 1000, final
     cfg, policy = dr.load_policy(str(run))
     rate, metrics = dr.evaluate(policy, cfg, 16, cfg["eval"]["seed"])
     assert (rate, metrics["goal_distance"]) == (s["success_rate"], s["final_pose_error_m"])
     from deltahands.cli import main
-    from deltahands.enjoy import enjoy
-    from deltahands.train import evaluate_run
+    from deltahands.training.enjoy import enjoy
+    from deltahands.training.runs import evaluate_run
 
     assert len(enjoy(str(run), episodes=1)) > 10  # the replay reads the RLlib run too
     # `deltahands evaluate` too: the first episode of each of 4 envs seeded 7 to 10.
@@ -192,7 +286,10 @@ def test_vector_mode_episode_lengths_on_two_nodes(cluster):
         assert len(set(runner_nodes(algo))) == 2
         # The config's log_std_init, in the learner and in both runners.
         assert (algo.get_module().pi.log_std == -1.0).all()
-        assert algo.env_runner_group.foreach_env_runner(lambda w: w.module.pi.log_std.tolist(), local_env_runner=False) == [[-1.0] * 9] * 2
+        assert (
+            algo.env_runner_group.foreach_env_runner(lambda w: w.module.pi.log_std.tolist(), local_env_runner=False)
+            == [[-1.0] * 9] * 2
+        )
         for _ in range(2):
             er = algo.train()["env_runners"]
             assert er["num_episodes"] >= 4

@@ -16,7 +16,15 @@ from deltahands.sb3 import make_vec_env
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-@pytest.mark.parametrize("hand, control", list(itertools.product(["paper-12", "paper-9", "paper-5"], ["actuators", "fingertips", "synergy:circle", "synergy:circle_xy", "synergy:square"])))
+@pytest.mark.parametrize(
+    "hand, control",
+    list(
+        itertools.product(
+            ["paper-12", "paper-9", "paper-5"],
+            ["actuators", "fingertips", "synergy:circle", "synergy:circle_xy", "synergy:square"],
+        )
+    ),
+)
 def test_sb3_check_env(env_id, hand, control):
     env = gym.make(env_id, hand=hand, control=control)
     check_env(env.unwrapped, warn=False)
@@ -33,7 +41,7 @@ def test_vec_env_terminal_observation_and_truncation(env_id):
         hold = (obs[:, :m] / 0.02 * 2 - 1).astype(np.float32)  # keep the actuators still
         obs, rew, done, infos = venv.step(hold)
         assert rew.dtype == np.float32 and done.dtype == bool
-        for d, info in zip(done, infos):
+        for d, info in zip(done, infos, strict=False):
             if d:
                 assert info["terminal_observation"].shape == obs.shape[1:]
                 saw_timeout |= info["TimeLimit.truncated"]
@@ -61,5 +69,5 @@ def test_same_seed_same_vec_env_rollout():
             out.append(venv.step(rng.uniform(-1, 1, (2, venv.action_space.shape[0])).astype(np.float32))[0])
         return out
 
-    for a, b in zip(run(), run()):
+    for a, b in zip(run(), run(), strict=False):
         np.testing.assert_array_equal(a, b)

@@ -3,7 +3,7 @@ its table sums the blocks."""
 
 import json
 
-from deltahands import soak
+from deltahands.tools import soak
 
 
 def test_soak_reports_resumes_and_tabulates(tmp_path):

@@ -23,7 +23,11 @@ def _members(tree):
 
 
 def _runtime_doc(cls_name, member):
-    obj = CLASSES[cls_name] if member is None else getattr(CLASSES[cls_name], "__init__" if member == "__init__" else member)
+    obj = (
+        CLASSES[cls_name]
+        if member is None
+        else getattr(CLASSES[cls_name], "__init__" if member == "__init__" else member)
+    )
     doc = CLASSES[cls_name].__doc__ if member == "__init__" else obj.__doc__
     return inspect.cleandoc(doc) if doc else None
 
@@ -41,7 +45,9 @@ def test_stub_docstrings_match_the_native_classes():
         elif got != want:
             differ.append(f"{cls}.{member or ''}")
     assert not missing, missing
-    assert not differ, f"stub docstrings differ from the native ones: {differ}; run `python tests/test_stubs.py --write`"
+    assert not differ, (
+        f"stub docstrings differ from the native ones: {differ}; run `python tests/test_stubs.py --write`"
+    )
 
 
 def write():
@@ -54,9 +60,15 @@ def write():
             continue
         doc = _runtime_doc(cls, member)
         first = node.body[0]
-        has = isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str)
+        has = (
+            isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str)
+        )
         indent = " " * (node.col_offset + 4)
-        text = [indent + '"""' + doc.replace("\n", "\n" + indent) + '"""'] if "\n" in doc else [indent + '"""' + doc + '"""']
+        text = (
+            [indent + '"""' + doc.replace("\n", "\n" + indent) + '"""']
+            if "\n" in doc
+            else [indent + '"""' + doc + '"""']
+        )
         text = "\n".join(text).split("\n")
         if has:
             edits.append((first.lineno - 1, first.end_lineno, text))

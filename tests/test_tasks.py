@@ -35,14 +35,22 @@ def test_default_config_round_trips_through_task_config(name):
     d = tasks.default_config(name)
     env = gym.make(tasks.get(name).id, task_config=d, max_episode_steps=10)
     cfg = env.unwrapped.config
-    # The single env's own limit is off (Gymnasium's TimeLimit has it); all else is d.
-    assert env.unwrapped.max_episode_steps is None and d.pop("max_episode_steps") is None
-    cfg.pop("max_episode_steps")
+    # The env's own limit is the level's default (None in the config); all else is d.
+    assert env.unwrapped.max_episode_steps == tasks.get(name).time_limit() and d.pop("max_episode_steps") is None
+    assert cfg.pop("max_episode_steps") is None
     assert cfg == d
-    # make_vec passes the registered time limit, which is the task's default.
-    venv = gym.make_vec(tasks.get(name).id, num_envs=1, vectorization_mode="vector_entry_point", task_config=tasks.default_config(name))
+    # The vector env's limit is the same: the ids are registered without one.
+    venv = gym.make_vec(
+        tasks.get(name).id, num_envs=1, vectorization_mode="vector_entry_point", task_config=tasks.default_config(name)
+    )
     cfg = venv.unwrapped.config
-    assert cfg.pop("max_episode_steps") == gym.spec(tasks.get(name).id).max_episode_steps == tasks.get(name).time_limit()
+    assert gym.spec(tasks.get(name).id).max_episode_steps is None
+    assert cfg.pop("max_episode_steps") is None
+    assert (
+        venv.unwrapped.max_episode_steps
+        == gym.make(tasks.get(name).id).spec.max_episode_steps
+        == tasks.get(name).time_limit()
+    )
     assert cfg == d
     env.reset(seed=0)
     env.step(env.action_space.sample())
@@ -89,7 +97,9 @@ def test_task_specific_fields_are_checked(name, bad, field):
 
 def test_task_config_changes_the_task_and_arguments_meet_it():
     zero = {"reward": {k: 0.0 for k in tasks.default_config("cube")["reward"]}, "action_penalty": 0.0}
-    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=4, vectorization_mode="vector_entry_point", task_config=zero)
+    env = gym.make_vec(
+        "DeltaHands/CubeReposition-v0", num_envs=4, vectorization_mode="vector_entry_point", task_config=zero
+    )
     env.reset(seed=0)
     for _ in range(5):
         _, r, *_ = env.step(env.action_space.sample())
@@ -103,7 +113,12 @@ def test_task_config_changes_the_task_and_arguments_meet_it():
     with pytest.raises(dh.ArgumentError, match="task_config"):
         gym.make("DeltaHands/CubeReposition-v0", task_config=[("wrist", True)])
     # The cloth config of the YAML route: env.task_config goes through make_vec.
-    v = gym.make_vec("DeltaHands/ClothFold-v0", num_envs=1, vectorization_mode="vector_entry_point", task_config={"side": [0.09, 0.09]})
+    v = gym.make_vec(
+        "DeltaHands/ClothFold-v0",
+        num_envs=1,
+        vectorization_mode="vector_entry_point",
+        task_config={"side": [0.09, 0.09]},
+    )
     v.reset(seed=3)
     assert v.unwrapped.task_state(0)["side"] == 0.09
 
@@ -160,7 +175,6 @@ FAKE = tasks.TaskEntry(
     vector="FakeVectorEnv",
     arguments=("wrist", "start"),
     train_config="cube_reposition.yaml",
-    scripted_policy="deltahands.policies:CubeScriptedPolicy",
     metrics=lambda infos: {"fake_metric": float(np.mean([i["goal_distance"] for i in infos]))},
     curve=tasks.Curve("fake_metric", "fake", "final fake metric (mm)", 1e3, "mm", 1),
     summary=lambda m: {"fake": m["fake_metric"]},
@@ -185,14 +199,15 @@ def fake():
 
 
 def test_a_registered_fake_task_reaches_every_reader(fake):
-    from deltahands import benchmark, cli, report, train
+    from deltahands import cli
+    from deltahands.training import artifacts, benchmark, report, train
 
     env = gym.make(fake.id)
     env.reset(seed=0)
     env.step(env.action_space.sample())
     assert "fakecube" in tasks.names() and fake.id in gym.registry
     cfg = train.load_config(task="fakecube", overrides={"env_id": fake.id, "num_envs": 2})
-    label, scale, fn = train.task_metrics(fake.id)
+    label, scale, fn = artifacts.task_metrics(fake.id)
     assert (label, scale) == ("final fake metric (mm)", 1e3)
     s, d = train.evaluate(None, cfg, None, 2, 5, policy=lambda o: np.zeros((o.shape[0], 9), np.float32))
     assert 0.0 <= s <= 1.0 and d > 0.0
@@ -205,42 +220,28 @@ def test_a_registered_fake_task_reaches_every_reader(fake):
     assert benchmark.random_action_measure(fake.id, {}, samples=2, sequence=1, hold_steps=1)["available"] is False
 
 
-def test_a_harder_level_warns_that_the_registered_time_limit_cuts_it_short():
-    # The registered limit is the default level's (one fold, 125 steps); two folds need 249.
-    with pytest.warns(UserWarning, match=r"folds=2: the time limit is the registered 125 steps .* pass max_episode_steps=249"):
-        gym.make("DeltaHands/ClothFold-v0", folds=2).reset(seed=0)
-    with pytest.warns(UserWarning, match=r"target_turns=1.0: .* pass max_episode_steps=855"):
-        gym.make_vec("DeltaHands/CapTwist-v0", num_envs=2, vectorization_mode="vector_entry_point", target_turns=1.0)
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", UserWarning)
-        warnings.filterwarnings("ignore", message=".*(Gym|np.bool8).*")
-        gym.make("DeltaHands/ClothFold-v0", folds=2, max_episode_steps=249).reset(seed=0)
-        gym.make("DeltaHands/ClothFold-v0").reset(seed=0)
-        gym.make_vec("DeltaHands/ClothFold-v0", num_envs=2, vectorization_mode="vector_entry_point", folds=2, max_episode_steps=249)
-
-
-def test_the_trainer_uses_the_level_s_own_time_limit():
-    from deltahands.train import with_level_time_limit
-
-    cfg = {"env_id": "DeltaHands/ClothFold-v0", "env": {"hand": "paper-9", "folds": 2}}
-    assert with_level_time_limit(cfg)["env"]["max_episode_steps"] == tasks.get("cloth").time_limit(folds=2) == 249
-    assert "max_episode_steps" not in cfg["env"]  # the input is not changed
-    one = {"env_id": "DeltaHands/ClothFold-v0", "env": {"folds": 1}}
-    assert with_level_time_limit(one) == one
-    own = {"env_id": "DeltaHands/ClothFold-v0", "env": {"folds": 2, "max_episode_steps": 300}}
-    assert with_level_time_limit(own) == own
+def test_a_level_has_its_own_time_limit_with_one_owner():
+    # The limit is the env's own (Rust's): the level its arguments choose, with no TimeLimit
+    # wrapper from gymnasium.make and nothing for the trainer to patch.
+    env = gym.make("DeltaHands/ClothFold-v0", folds=2)
+    assert (
+        env.spec.max_episode_steps == env.unwrapped.max_episode_steps == tasks.get("cloth").time_limit(folds=2) == 249
+    )
+    assert not any(isinstance(w, gym.wrappers.TimeLimit) for w in _wrappers(env))
+    venv = gym.make_vec("DeltaHands/CapTwist-v0", num_envs=2, vectorization_mode="vector_entry_point", target_turns=1.0)
+    assert venv.unwrapped.max_episode_steps == tasks.get("cap").time_limit(target_turns=1.0) == 855
+    # The env argument sets it, in both kinds of env.
+    own = gym.make_vec(
+        "DeltaHands/ClothFold-v0", num_envs=2, vectorization_mode="vector_entry_point", folds=2, max_episode_steps=300
+    )
+    assert own.unwrapped.max_episode_steps == 300
+    assert gym.make("DeltaHands/ClothFold-v0", task_config={"max_episode_steps": 300}).spec.max_episode_steps == 300
+    # gymnasium.make's own max_episode_steps adds Gymnasium's TimeLimit above the env's.
+    short = gym.make("DeltaHands/ClothFold-v0", max_episode_steps=40)
+    assert short.spec.max_episode_steps == 40 and short.unwrapped.max_episode_steps == 125
 
 
-def test_a_caller_s_own_limit_on_the_default_level_does_not_warn():
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", UserWarning)
-        warnings.filterwarnings("ignore", message=".*(Gym|np.bool8).*")
-        gym.make("DeltaHands/ClothFold-v0", max_episode_steps=300).reset(seed=0)
-        # A level argument equal to its default is the default level; a caller's own
-        # limit on a harder level is theirs.
-        gym.make("DeltaHands/ClothFold-v0", folds=1).reset(seed=0)
-        gym.make("DeltaHands/ClothFold-v0", folds=2, max_episode_steps=400).reset(seed=0)
+def _wrappers(env):
+    while isinstance(env, gym.Wrapper):
+        yield env
+        env = env.env

@@ -1,4 +1,4 @@
-"""The speed bench's machinery (`deltahands.throughput`, `bench_probe.py`): its figures are
+"""The speed bench's machinery (`deltahands.tools.throughput`, `bench_probe.py`): its figures are
 benchmarks, not tests, so this checks only that they are produced and compared."""
 
 import math
@@ -6,7 +6,7 @@ import os
 import sys
 
 import deltahands
-from deltahands import throughput
+from deltahands.tools import throughput
 
 
 def test_the_probe_measures_every_figure_of_the_installed_build():
@@ -23,8 +23,20 @@ def test_the_probe_measures_every_figure_of_the_installed_build():
 
 
 def test_compare_prints_medians_and_their_ratio():
-    cur = {"cube": [{"random_64": 30.0, "scaling": 1.8}, {"random_64": 20.0, "scaling": 1.6}, {"random_64": 28.0, "scaling": 1.9}]}
-    base = {"cube": [{"random_64": 14.0, "scaling": 1.5}, {"random_64": 10.0, "scaling": 1.5}, {"random_64": 12.0, "scaling": 1.5}]}
+    cur = {
+        "cube": [
+            {"random_64": 30.0, "scaling": 1.8},
+            {"random_64": 20.0, "scaling": 1.6},
+            {"random_64": 28.0, "scaling": 1.9},
+        ]
+    }
+    base = {
+        "cube": [
+            {"random_64": 14.0, "scaling": 1.5},
+            {"random_64": 10.0, "scaling": 1.5},
+            {"random_64": 12.0, "scaling": 1.5},
+        ]
+    }
     table = throughput.compare(cur, base).splitlines()
     assert table[2] == "| cube | random_64 | 28 | 12 | 2.33x |"
     assert table[3] == "| cube | scaling | 1.80 | 1.50 | 1.20x |"

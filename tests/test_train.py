@@ -4,21 +4,37 @@ The goal is a pose, so its distance is the position error plus 0.05 m/rad times 
 (0.1 rad counts as 5 mm, as in the success thresholds)."""
 
 import json
-import os
 
 import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from deltahands.train import evaluate, load_config, load_run, train
+from deltahands.training.runs import load_run
+from deltahands.training.train import evaluate, load_config, train
 
 
 def test_smoke_training_beats_initial_and_do_nothing(tmp_path):
-    cfg = load_config(None, {"total_timesteps": 200_000, "eval.every_timesteps": 10**9, "eval.episodes_during": 64, "eval.episodes_final": 64})
+    cfg = load_config(
+        None,
+        {
+            "total_timesteps": 200_000,
+            "eval.every_timesteps": 10**9,
+            "eval.episodes_during": 64,
+            "eval.episodes_final": 64,
+        },
+    )
     run = tmp_path / "run"
     s = train(cfg, str(run), progress_bar=False)
-    for f in ["model.zip", "vecnormalize.pkl", "config.yaml", "progress.csv", "eval.csv", "learning_curve.png", "summary.json"]:
+    for f in [
+        "model.zip",
+        "vecnormalize.pkl",
+        "config.yaml",
+        "progress.csv",
+        "eval.csv",
+        "learning_curve.png",
+        "summary.json",
+    ]:
         assert (run / f).exists(), f
     assert json.loads((run / "summary.json").read_text())["timesteps"] >= 200_000
 
@@ -30,6 +46,11 @@ def test_smoke_training_beats_initial_and_do_nothing(tmp_path):
     init = PPO("MlpPolicy", norm, seed=cfg["seed"], device="cpu", **cfg["ppo"])
     _, initial = evaluate(init, cfg, norm, 64, cfg["eval"]["seed"])
     # Do nothing: in delta mode a zero action holds every actuator where it is.
-    _, nothing = evaluate(None, cfg, None, 64, cfg["eval"]["seed"], policy=lambda o: np.zeros((o.shape[0], 9), np.float32))
-    print(f"final pose error: trained {trained * 1e3:.2f} mm, initial {initial * 1e3:.2f} mm, do-nothing {nothing * 1e3:.2f} mm")
+    _, nothing = evaluate(
+        None, cfg, None, 64, cfg["eval"]["seed"], policy=lambda o: np.zeros((o.shape[0], 9), np.float32)
+    )
+    print(
+        f"final pose error: trained {trained * 1e3:.2f} mm, initial {initial * 1e3:.2f} mm, do-nothing "
+        f"{nothing * 1e3:.2f} mm"
+    )
     assert trained <= 0.8 * initial and trained <= 0.8 * nothing

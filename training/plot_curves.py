@@ -33,7 +33,9 @@ def main(out, runs):
         curve = tasks.get(s["env_id"]).curve
         axes[1].plot(steps, [curve.scale * float(r[key]) for r in rows], "s-", label=label)
         task = s["env_id"].split("/")[-1]
-    axes[0].set(xlabel="env steps (millions)", ylabel="success rate (deterministic policy)", ylim=(-0.02, 1.02), title=task)
+    axes[0].set(
+        xlabel="env steps (millions)", ylabel="success rate (deterministic policy)", ylim=(-0.02, 1.02), title=task
+    )
     axes[1].set(xlabel="env steps (millions)", ylabel=curve.label, title=task)
     axes[0].legend(fontsize=8)
     fig.tight_layout()

@@ -26,9 +26,9 @@ import numpy as np
 import ray
 import torch
 
-import deltahands.rllib as dr
+import deltahands.training.rllib as dr
 from deltahands import tasks
-from deltahands.train import load_config
+from deltahands.training.train import load_config
 
 
 class SB3:
@@ -41,7 +41,10 @@ class SB3:
         from deltahands.sb3 import make_vec_env
 
         torch.set_num_threads(1)
-        venv = VecNormalize(VecMonitor(make_vec_env(cfg["env_id"], num_envs=cfg["num_envs"], seed=0, **cfg["env"])), gamma=cfg["ppo"]["gamma"])
+        venv = VecNormalize(
+            VecMonitor(make_vec_env(cfg["env_id"], num_envs=cfg["num_envs"], seed=0, **cfg["env"])),
+            gamma=cfg["ppo"]["gamma"],
+        )
         self.model = PPO("MlpPolicy", venv, device="cpu", seed=0, **cfg["ppo"])
         self.per_iteration = cfg["ppo"]["n_steps"] * cfg["num_envs"]
         self.sampling = []
@@ -70,8 +73,16 @@ class RLlib:
     def __init__(self, cfg, runners):
         self.algo = dr.ppo_config(cfg, runners).build_algo()
         self.runners = runners
-        self.fragment = cfg["ppo"]["n_steps"] * dr.rllib_settings(cfg, runners)["env_runners"]["num_envs_per_env_runner"]
-        self.nodes = len(set(self.algo.env_runner_group.foreach_env_runner(lambda w: ray.get_runtime_context().get_node_id(), local_env_runner=runners == 0)))
+        self.fragment = (
+            cfg["ppo"]["n_steps"] * dr.rllib_settings(cfg, runners)["env_runners"]["num_envs_per_env_runner"]
+        )
+        self.nodes = len(
+            set(
+                self.algo.env_runner_group.foreach_env_runner(
+                    lambda w: ray.get_runtime_context().get_node_id(), local_env_runner=runners == 0
+                )
+            )
+        )
         # An iteration samples the train batch (and at most a step per env more) and learns
         # from it. (RLlib's own step counters would also count the sampling measured below.)
         self.batch = self.algo.config.train_batch_size_per_learner
@@ -84,7 +95,9 @@ class RLlib:
         train_rate = self.batch * iterations / (time.perf_counter() - t)
         t, steps, fragment = time.perf_counter(), 0, self.fragment  # the lambda goes to the runners
         for _ in range(iterations):
-            eps = self.algo.env_runner_group.foreach_env_runner(lambda w: w.sample(num_timesteps=fragment), local_env_runner=self.runners == 0)
+            eps = self.algo.env_runner_group.foreach_env_runner(
+                lambda w: w.sample(num_timesteps=fragment), local_env_runner=self.runners == 0
+            )
             steps += sum(len(e) for batch in eps for e in batch)
         return train_rate, steps / (time.perf_counter() - t)
 
@@ -112,8 +125,15 @@ def main(argv=None):
     args = p.parse_args(argv)
     cfg = load_config(task=args.task)
     cores = os.cpu_count() or 1
-    print(f"machine: {platform.processor() or platform.machine()}, {cores} cores, load average {os.getloadavg()[0]:.1f}; ray {ray.__version__}, torch {torch.__version__} on 1 thread")
-    print(f"task {cfg['env_id']}, shipped config: {cfg['num_envs']} envs, n_steps {cfg['ppo']['n_steps']} ({cfg['num_envs'] * cfg['ppo']['n_steps']} env steps per iteration), {cfg['ppo']['n_epochs']} epochs of minibatches of {cfg['ppo']['batch_size']}, net {cfg['ppo']['policy_kwargs']['net_arch']}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {cores} cores, load average "
+        f"{os.getloadavg()[0]:.1f}; ray {ray.__version__}, torch {torch.__version__} on 1 thread"
+    )
+    print(
+        f"task {cfg['env_id']}, shipped config: {cfg['num_envs']} envs, n_steps {cfg['ppo']['n_steps']} "
+        f"({cfg['num_envs'] * cfg['ppo']['n_steps']} env steps per iteration), {cfg['ppo']['n_epochs']} epochs "
+        f"of minibatches of {cfg['ppo']['batch_size']}, net {cfg['ppo']['policy_kwargs']['net_arch']}"
+    )
     print(f"env steps/s, median (range) of {args.rounds} rounds of {args.iterations} iterations")
     print("| backend | env runners | nodes | rayon threads per sampler | training env steps/s | sampling env steps/s |")
     print("|---|---|---|---|---|---|")

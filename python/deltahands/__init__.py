@@ -12,7 +12,7 @@ from .errors import ArgumentError, ClosedEnvironmentError, ConfigError, DeltaHan
 from .synergies import Synergy
 
 try:  # gymnasium is a dependency; registration is what a user expects on import
-    from .envs import register_envs as _register_envs
+    from .tasks import entries as _register_envs
 
     _register_envs()
 except ImportError:  # pragma: no cover

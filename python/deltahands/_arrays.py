@@ -13,9 +13,7 @@ def as_f64(x, name: str) -> np.ndarray:
         arr = np.asarray(x)
     except Exception as exc:  # ragged lists and the like
         raise ArgumentError(f"argument `{name}`: not an array of numbers ({exc})") from None
-    if arr.dtype == np.bool_ or not (
-        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-    ):
+    if arr.dtype == np.bool_ or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise ArgumentError(
             f"argument `{name}`: expected real numbers (a float or integer dtype), got dtype {arr.dtype}"
         )

@@ -65,8 +65,12 @@ def forces(hand: HandSpec, plot_dir=None, grid: int = 5, out=print) -> dict:
         out(_line(f"{label} centre-to-boundary ratio", f"{c / b:.2f}", "", "> 1 (centre stronger)", ""))
     pts, fb = _native.buckling(*geo)
     res["buckling"] = (pts, fb)
-    for i, (p, f) in enumerate(zip(pts, fb)):
-        out(_line(f"buckling force, point {i + 1} (y = {p[1] * 1e3:+.1f} mm)", f"{f:.2f}", "N", f"{PAPER_BUCKLING[i]:.2f}"))
+    for i, (p, f) in enumerate(zip(pts, fb, strict=False)):
+        out(
+            _line(
+                f"buckling force, point {i + 1} (y = {p[1] * 1e3:+.1f} mm)", f"{f:.2f}", "N", f"{PAPER_BUCKLING[i]:.2f}"
+            )
+        )
     dist = np.arange(1, 7) * 0.0025
     lat = {}
     limit = 2.6  # the buckling constant of the default compliance, N
@@ -85,7 +89,15 @@ def forces(hand: HandSpec, plot_dir=None, grid: int = 5, out=print) -> dict:
         below = f < 0.9 * limit
         if below.sum() >= 2:
             slope, r2 = _fit(dist[below] * 1e3, f[below])
-            out(_line(f"lateral slope below buckling, D_b = {db * 1e3:.0f} mm", f"{slope:.3f} N/mm, R^2 {r2:.3f} over {int(below.sum())} points", "", "linear", ""))
+            out(
+                _line(
+                    f"lateral slope below buckling, D_b = {db * 1e3:.0f} mm",
+                    f"{slope:.3f} N/mm, R^2 {r2:.3f} over {int(below.sum())} points",
+                    "",
+                    "linear",
+                    "",
+                )
+            )
     res["lateral_vs_distance"] = (dist, lat)
     if plot_dir:
         _plot_forces(plot_dir, prof, res["buckling"], res["lateral_vs_distance"])
@@ -118,7 +130,15 @@ def workspace(hand: HandSpec, plot_dir=None, grid: int = 5, out=print) -> dict:
     vol = np.array([r[2] for r in rows])
     lat = np.array([r[3] for r in rows])
     rho = _spearman(vol, lat)
-    out(_line("rank correlation of workspace and lateral force", f"{rho:.2f}", "", "negative: larger workspace, smaller force", ""))
+    out(
+        _line(
+            "rank correlation of workspace and lateral force",
+            f"{rho:.2f}",
+            "",
+            "negative: larger workspace, smaller force",
+            "",
+        )
+    )
     if plot_dir:
         _plot_workspace(plot_dir, rows)
     return {"rows": rows, "spearman": rho}
@@ -136,10 +156,30 @@ def kinematics(hand: HandSpec, plot_dir=None, grid: int = 5, load=(0.5, 0.0, 0.0
     pos_mm = e[:, 0] * 1e3
     rot_deg = np.degrees(e[:, 1])
     note = "not comparable: the simulated links are the rigid-link model plus a compliance, so they have no build error"
-    out(_line("position MAE unloaded (x, y, z)", " ".join(f"{v:.3f}" for v in pos_mm[0]), "mm", f"{' '.join(map(str, PAPER_KIN_POS_MM))}", f"mm, {note}"))
-    out(_line("orientation MAE unloaded (x, y, z)", " ".join(f"{v:.3f}" for v in rot_deg[0]), "deg", f"{' '.join(map(str, PAPER_KIN_ROT_DEG))}", f"deg, {note}"))
+    out(
+        _line(
+            "position MAE unloaded (x, y, z)",
+            " ".join(f"{v:.3f}" for v in pos_mm[0]),
+            "mm",
+            f"{' '.join(map(str, PAPER_KIN_POS_MM))}",
+            f"mm, {note}",
+        )
+    )
+    out(
+        _line(
+            "orientation MAE unloaded (x, y, z)",
+            " ".join(f"{v:.3f}" for v in rot_deg[0]),
+            "deg",
+            f"{' '.join(map(str, PAPER_KIN_ROT_DEG))}",
+            f"deg, {note}",
+        )
+    )
     out(_line(f"position MAE under {load[0]:.1f} N sideways (x, y, z)", " ".join(f"{v:.2f}" for v in pos_mm[1]), "mm"))
-    out(_line(f"orientation MAE under {load[0]:.1f} N sideways (x, y, z)", " ".join(f"{v:.2f}" for v in rot_deg[1]), "deg"))
+    out(
+        _line(
+            f"orientation MAE under {load[0]:.1f} N sideways (x, y, z)", " ".join(f"{v:.2f}" for v in rot_deg[1]), "deg"
+        )
+    )
     if plot_dir:
         _plot_kinematics(plot_dir, pos_mm, rot_deg)
     return {"position_mm": pos_mm, "orientation_deg": rot_deg}
@@ -169,7 +209,13 @@ def _plot_forces(plot_dir, prof, buck, latd):
     pts, fb = buck
     ax.bar(range(4), fb, label="simulated")
     ax.plot(range(4), PAPER_BUCKLING, "ko--", label="paper")
-    ax.set(xticks=range(4), xticklabels=[f"{p[1] * 1e3:+.1f}" for p in pts], xlabel="y (mm), outer to inner", ylabel="max lateral force (N)", title="buckling")
+    ax.set(
+        xticks=range(4),
+        xticklabels=[f"{p[1] * 1e3:+.1f}" for p in pts],
+        xlabel="y (mm), outer to inner",
+        ylabel="max lateral force (N)",
+        title="buckling",
+    )
     ax.legend()
     fig.tight_layout()
     fig.savefig(os.path.join(plot_dir, "force_profile.png"), dpi=90)
@@ -178,7 +224,11 @@ def _plot_forces(plot_dir, prof, buck, latd):
     fig, ax = plt.subplots(figsize=(5, 4))
     for db, f in lat.items():
         ax.plot(dist * 1e3, f, "o-", label=f"D_b = {db * 1e3:.0f} mm")
-    ax.set(xlabel="actuation distance (mm)", ylabel="mean lateral force (N)", title="lateral force vs distance (paper Fig. 7f)")
+    ax.set(
+        xlabel="actuation distance (mm)",
+        ylabel="mean lateral force (N)",
+        title="lateral force vs distance (paper Fig. 7f)",
+    )
     ax.legend()
     fig.tight_layout()
     fig.savefig(os.path.join(plot_dir, "lateral_vs_distance.png"), dpi=100)
@@ -192,7 +242,11 @@ def _plot_workspace(plot_dir, rows):
     for db, dl, vol, lat in rows:
         ax.scatter(vol, lat, s=40)
         ax.annotate(f"{db * 1e3:.0f}/{dl * 1e3:.0f}", (vol, lat), fontsize=8)
-    ax.set(xlabel="workspace box (cm^3)", ylabel="average lateral force (N)", title="workspace vs force, labels D_b/D_l mm (paper Fig. 9)")
+    ax.set(
+        xlabel="workspace box (cm^3)",
+        ylabel="average lateral force (N)",
+        title="workspace vs force, labels D_b/D_l mm (paper Fig. 9)",
+    )
     fig.tight_layout()
     fig.savefig(os.path.join(plot_dir, "workspace_vs_force.png"), dpi=100)
     plt.close(fig)

@@ -7,6 +7,7 @@ import os
 import sys
 
 from .errors import DeltaHandsError
+from .hands import DEFAULT_HAND
 
 
 def _workspace(args) -> int:
@@ -41,7 +42,9 @@ def _characterize(args) -> int:
     from .hands import resolve_hand
 
     hand = resolve_hand(args.hand)
-    fn = {"forces": characterize.forces, "kinematics": characterize.kinematics, "workspace": characterize.workspace}[args.experiment]
+    fn = {"forces": characterize.forces, "kinematics": characterize.kinematics, "workspace": characterize.workspace}[
+        args.experiment
+    ]
     kwargs = {"plot_dir": args.plot_dir}
     if args.grid is not None:
         kwargs["grid"] = args.grid
@@ -52,13 +55,15 @@ def _characterize(args) -> int:
 
 
 def _train(args) -> int:
-    from . import tasks
-    from .train import Interrupted, load_config, train
+    from .training.train import Interrupted, load_config, train
 
     if args.backend != "rllib" and (args.address is not None or args.num_env_runners != 0):
         raise SystemExit("deltahands train: --address and --num-env-runners need --backend rllib")
     if args.resume and args.backend == "rllib":
-        raise SystemExit("deltahands train: --resume continues an SB3 run; an RLlib run's checkpoint/ is restored with Algorithm.from_checkpoint (docs/rllib.md)")
+        raise SystemExit(
+            "deltahands train: --resume continues an SB3 run; an RLlib run's checkpoint/ is restored with "
+            "Algorithm.from_checkpoint (docs/rllib.md)"
+        )
     if args.resume:
         import yaml
 
@@ -67,7 +72,10 @@ def _train(args) -> int:
             raise SystemExit(f"deltahands train: --resume {args.resume!r} holds no config.yaml")
         with open(path) as f:
             cfg = yaml.safe_load(f)
-        print(f"resuming {args.resume}: {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}), {cfg['total_timesteps']} env steps")
+        print(
+            f"resuming {args.resume}: {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}), "
+            f"{cfg['total_timesteps']} env steps"
+        )
         try:
             s = train(cfg, args.resume, progress_bar=not args.no_progress, resume=True, log=print)
         except Interrupted as e:
@@ -92,12 +100,19 @@ def _train(args) -> int:
         overrides[k] = yaml.safe_load(v)
     cfg = load_config(args.config, overrides, task=args.task)
     suffix = "-rllib" if args.backend == "rllib" else ""
-    run_dir = args.run_dir or os.path.join("runs", f"{cfg['env_id'].split('/')[-1]}-{cfg['env']['hand']}-{cfg['env']['control'].replace(':', '_')}-s{cfg['seed']}{suffix}")
-    print(f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for {cfg['total_timesteps']} env steps into {run_dir}")
+    env, control = cfg["env"], cfg["env"]["control"].replace(":", "_")
+    name = f"{cfg['env_id'].split('/')[-1]}-{env['hand']}-{control}-s{cfg['seed']}{suffix}"
+    run_dir = args.run_dir or os.path.join("runs", name)
+    print(
+        f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for "
+        f"{cfg['total_timesteps']} env steps into {run_dir}"
+    )
     if args.backend == "rllib":  # Ray RLlib (docs/rllib.md)
-        from . import rllib
+        from .training import rllib
 
-        s = rllib.train(cfg, run_dir, address=args.address, num_env_runners=args.num_env_runners, progress_bar=not args.no_progress)
+        s = rllib.train(
+            cfg, run_dir, address=args.address, num_env_runners=args.num_env_runners, progress_bar=not args.no_progress
+        )
         return _report_training(cfg, run_dir, s)
     try:
         s = train(cfg, run_dir, progress_bar=not args.no_progress, log=print)
@@ -113,63 +128,91 @@ def _report_training(cfg, run_dir, s) -> int:
     print(f"success rate on {s['eval_episodes']} held-out episodes: {100 * s['success_rate']:.0f}%")
     print(tasks.get(cfg["env_id"]).describe(s))
     print(f"env steps/s: {s['env_steps_per_s']:.0f}, wall time: {s['wall_time_s'] / 60:.1f} min")
-    print(f"learning curve: {os.path.join(run_dir, 'learning_curve.png')}; replay: deltahands enjoy {run_dir} --gif replay.gif")
+    print(
+        f"learning curve: {os.path.join(run_dir, 'learning_curve.png')}; replay: deltahands enjoy {run_dir} "
+        "--gif replay.gif"
+    )
     return 0
 
 
 def _evaluate(args) -> int:
     import json
 
-    from .train import evaluate_run
+    from .training.runs import evaluate_run
 
     r = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=not args.stochastic)
     if args.json:
         print(json.dumps(r))
         return 0
-    print(f"{r['env_id']} ({r['hand']}, {r['control']}), {r['episodes']} episodes seeded {r['seed']} to {r['seed'] + r['episodes'] - 1}, {'deterministic' if r['deterministic'] else 'stochastic'} policy")
+    print(
+        f"{r['env_id']} ({r['hand']}, {r['control']}), {r['episodes']} episodes seeded {r['seed']} to "
+        f"{r['seed'] + r['episodes'] - 1}, {'deterministic' if r['deterministic'] else 'stochastic'} policy"
+    )
     print(f"success rate: {100 * r['success_rate']:.1f}%, mean return {r['mean_return']:.2f}")
     print("metrics: " + ", ".join(f"{k} {v:.4g}" for k, v in r["metrics"].items()))
     if r["ever"]:
-        print("episodes in which a flag was ever true: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["ever"].items()))
+        print(
+            "episodes in which a flag was ever true: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["ever"].items())
+        )
     return 0
 
 
 def _datasets(args) -> int:
     import json
 
-    from .demos import record
-    from .train import load_config
+    from .training.demos import record
+    from .training.train import load_config
 
     cfg = load_config(args.config, {}, task=args.task)
     env = {k: v for k, v in cfg.get("env", {}).items() if k not in ("hand", "control", "num_threads")}
-    s = record(args.task if args.config is None else cfg["env_id"], hand=args.hand, control=args.control, episodes=args.episodes, out=args.out, seed=args.seed, env_kwargs=env, noise=args.noise, progress=not args.no_progress)
+    s = record(
+        args.task if args.config is None else cfg["env_id"],
+        hand=args.hand,
+        control=args.control,
+        episodes=args.episodes,
+        out=args.out,
+        seed=args.seed,
+        env_kwargs=env,
+        noise=args.noise,
+        progress=not args.no_progress,
+    )
     print(json.dumps(s, indent=2))
     return 0
 
 
 def _enjoy(args) -> int:
-    from .enjoy import enjoy
+    from .training.enjoy import enjoy
 
     enjoy(args.run_dir, episodes=args.episodes, gif=args.gif, mp4=args.mp4, seed=args.seed)
     return 0
 
 
 def _benchmark(args) -> int:
-    from .benchmark import run_suite
+    from .training.benchmark import run_suite
 
     out = args.out
     if out is None:
-        from .benchmark import load_suite
+        from .training.benchmark import load_suite
 
         out = os.path.join("runs", f"benchmark_{load_suite(args.suite)['name']}")
-    r = run_suite(args.suite, out, tasks=args.tasks, spaces=args.spaces, progress=not args.no_progress, random_actions=not args.no_random_actions)
-    print(f"trained {len(r['trained'])} runs, {len(r['skipped'])} were finished before, {len(r['failed'])} failed; results in {out}")
+    r = run_suite(
+        args.suite,
+        out,
+        tasks=args.tasks,
+        spaces=args.spaces,
+        progress=not args.no_progress,
+        random_actions=not args.no_random_actions,
+    )
+    print(
+        f"trained {len(r['trained'])} runs, {len(r['skipped'])} were finished before, {len(r['failed'])} failed; "
+        f"results in {out}"
+    )
     for task, why in r["skipped_tasks"].items():
         print(f"skipped task {task!r}: {why}")
     for key, why in r["failed"].items():
         print(f"failed run {key}: {why}")
     if not args.no_report and (r["trained"] or r["skipped"]):
-        from .report import write_report
+        from .training.report import write_report
 
         rep = write_report(out)
         print(f"report: {rep['report']}")
@@ -177,7 +220,7 @@ def _benchmark(args) -> int:
 
 
 def _report(args) -> int:
-    from .report import write_report
+    from .training.report import write_report
 
     rep = write_report(args.results_dir, args.out)
     print(rep["markdown"].split("\n## How to read it")[0])
@@ -192,7 +235,10 @@ def _grasp(args) -> int:
 
     hands = args.hands or list(grasp.PAPER_HANDS)
     params = {"actuator_range": args.actuator_range * 1e-3}
-    print(f"grasp evaluation: {len(hands)} hands x {len(args.objects or grasp.objects())} objects x {args.samples} samples, seed {args.seed}")
+    print(
+        f"grasp evaluation: {len(hands)} hands x {len(args.objects or grasp.objects())} objects x {args.samples} "
+        f"samples, seed {args.seed}"
+    )
     r = grasp.table(hands, args.objects, args.samples, args.seed, progress=not args.no_progress, **params)
     print(grasp.markdown(r))
     for line in grasp.summary_lines(r):
@@ -221,76 +267,195 @@ def build_parser() -> argparse.ArgumentParser:
     task_names = tasks.names()
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
     sub = p.add_subparsers(dest="command", required=True)
+    _add_workspace(sub)
+    _add_characterize(sub)
+    _add_train(sub, task_names)
+    _add_evaluate(sub)
+    _add_datasets(sub, task_names)
+    _add_benchmark(sub, task_names)
+    _add_report(sub)
+    _add_grasp(sub)
+    _add_enjoy(sub)
+    _add_export(sub)
+    return p
+
+
+def _add_workspace(sub) -> None:
     w = sub.add_parser("workspace", help="print and plot a hand's fingertip workspace")
-    w.add_argument("--hand", default="paper-9", help="preset name or TOML path (default paper-9)")
+    w.add_argument("--hand", default=DEFAULT_HAND, help=f"preset name or TOML path (default {DEFAULT_HAND})")
     w.add_argument("--plot", help="write a PNG of the top and side views here")
     w.add_argument("--resolution", type=int, default=41, help="samples per actuator (default 41)")
     w.add_argument("--sweep", action="store_true", help="one finger over D_b in {15,20,25} mm and D_l in {35,45,55} mm")
     w.set_defaults(func=_workspace)
+
+
+def _add_characterize(sub) -> None:
     c = sub.add_parser("characterize", help="run the paper's characterisation experiments in simulation")
     c.add_argument("experiment", choices=["forces", "kinematics", "workspace"])
-    c.add_argument("--hand", default="paper-9", help="preset name or TOML path; finger 0's geometry is tested")
+    c.add_argument(
+        "--hand",
+        default=DEFAULT_HAND,
+        help=f"preset name or TOML path (default {DEFAULT_HAND}); finger 0's geometry is tested",
+    )
     c.add_argument("--plot-dir", help="save PNG figures here")
     c.add_argument("--grid", type=int, help="actuation grid points per axis (default 5, the paper's grid)")
     c.set_defaults(func=_characterize)
-    t = sub.add_parser("train", help="train PPO (stable-baselines3, or Ray RLlib with --backend rllib) on a DeltaHands env")
-    t.add_argument("--task", default="cube", choices=task_names, help="the task whose shipped config to use (default cube); ignored with --config")
+
+
+def _add_train(sub, task_names) -> None:
+    t = sub.add_parser(
+        "train", help="train PPO (stable-baselines3, or Ray RLlib with --backend rllib) on a DeltaHands env"
+    )
+    t.add_argument(
+        "--task",
+        default="cube",
+        choices=task_names,
+        help="the task whose shipped config to use (default cube); ignored with --config",
+    )
     t.add_argument("--config", help="YAML config (default: the shipped config of --task)")
     t.add_argument("--hand", help="override env.hand (preset or TOML path)")
     t.add_argument("--control", help="override env.control (actuators, fingertips, synergy:<name>)")
     t.add_argument("--timesteps", type=int, help="override total_timesteps")
     t.add_argument("--seed", type=int, help="override seed")
-    t.add_argument("--set", action="append", metavar="KEY=VALUE", help="override any config key, e.g. ppo.learning_rate=1e-4")
+    t.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override any config key, e.g. ppo.learning_rate=1e-4"
+    )
     t.add_argument("--run-dir", help="output directory (default runs/<task>-<hand>-<control>-s<seed>)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
-    t.add_argument("--resume", metavar="RUN_DIR", help="continue an interrupted run from its checkpoint (its own config; the other options are ignored)")
-    t.add_argument("--backend", default="sb3", choices=["sb3", "rllib"], help="stable-baselines3 on this machine (default) or Ray RLlib on a Ray cluster (the [rllib] extra; docs/rllib.md)")
-    t.add_argument("--address", help="rllib: the Ray cluster to use (auto, HOST:PORT or ray://HOST:10001; default: start a local one)")
-    t.add_argument("--num-env-runners", type=int, default=0, metavar="K", help="rllib: remote env runners, 1 CPU each, sharing the config's num_envs (default 0: the driver samples)")
+    t.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        help="continue an interrupted run from its checkpoint (its own config; the other options are ignored)",
+    )
+    t.add_argument(
+        "--backend",
+        default="sb3",
+        choices=["sb3", "rllib"],
+        help="stable-baselines3 on this machine (default) or Ray RLlib on a Ray cluster (the [rllib] extra; "
+        "docs/rllib.md)",
+    )
+    t.add_argument(
+        "--address",
+        help="rllib: the Ray cluster to use (auto, HOST:PORT or ray://HOST:10001; default: start a local one)",
+    )
+    t.add_argument(
+        "--num-env-runners",
+        type=int,
+        default=0,
+        metavar="K",
+        help="rllib: remote env runners, 1 CPU each, sharing the config's num_envs (default 0: the driver samples)",
+    )
     t.set_defaults(func=_train)
-    v = sub.add_parser("evaluate", help="run a trained policy on seeded held-out episodes and print its success rate, return and metrics")
+
+
+def _add_evaluate(sub) -> None:
+    v = sub.add_parser(
+        "evaluate",
+        help="run a trained policy on seeded held-out episodes and print its success rate, return and metrics",
+    )
     v.add_argument("run_dir")
     v.add_argument("--episodes", type=int, default=100, help="episodes, one per seed (default 100)")
-    v.add_argument("--seed", type=int, default=1_000_000, help="seed of the first episode (default 1000000, the held-out seeds of training)")
+    v.add_argument(
+        "--seed",
+        type=int,
+        default=1_000_000,
+        help="seed of the first episode (default 1000000, the held-out seeds of training)",
+    )
     v.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic policy")
     v.add_argument("--json", action="store_true", help="print one line of JSON")
     v.set_defaults(func=_evaluate)
+
+
+def _add_datasets(sub, task_names) -> None:
     ds = sub.add_parser("datasets", help="demonstration datasets (Minari) of the scripted policies")
     dsub = ds.add_subparsers(dest="datasets_command", required=True)
     rec = dsub.add_parser("record", help="record scripted episodes in a task's action space")
     rec.add_argument("--task", default="cube", choices=task_names)
-    rec.add_argument("--hand", default="paper-9")
-    rec.add_argument("--control", default="actuators", help="actuators or synergy:<name> (the scripted targets are fitted by the latent)")
+    rec.add_argument("--hand", default=DEFAULT_HAND, help=f"preset name or TOML path (default {DEFAULT_HAND})")
+    rec.add_argument(
+        "--control",
+        default="actuators",
+        help="actuators or synergy:<name> (the scripted targets are fitted by the latent)",
+    )
     rec.add_argument("--episodes", type=int, default=100)
-    rec.add_argument("--out", default="datasets", help="datasets root (default datasets/); the dataset is OUT/deltahands/<task>-<hand>-<control>-v0")
+    rec.add_argument(
+        "--out",
+        default="datasets",
+        help="datasets root (default datasets/); the dataset is OUT/deltahands/<task>-<hand>-<control>-v0",
+    )
     rec.add_argument("--seed", type=int, default=2_000_000, help="seed of the first episode")
-    rec.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise on the executed actions (DART); labels stay the teacher's")
-    rec.add_argument("--config", help="training config whose env arguments the demos use (default: the task's shipped config)")
+    rec.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        help="std of Gaussian noise on the executed actions (DART); labels stay the teacher's",
+    )
+    rec.add_argument(
+        "--config", help="training config whose env arguments the demos use (default: the task's shipped config)"
+    )
     rec.add_argument("--no-progress", action="store_true")
     rec.set_defaults(func=_datasets)
-    b = sub.add_parser("benchmark", help="run a suite of PPO runs (tasks x action spaces x seeds), resuming where it stopped")
+
+
+def _add_benchmark(sub, task_names) -> None:
+    b = sub.add_parser(
+        "benchmark", help="run a suite of PPO runs (tasks x action spaces x seeds), resuming where it stopped"
+    )
     b.add_argument("suite", help="suite YAML (training/suites/paper.yaml) or a name in training/suites/ (smoke, paper)")
-    b.add_argument("--out", help="results directory (default runs/benchmark_<suite name>); finished runs in it are skipped")
-    b.add_argument("--tasks", nargs="+", metavar="TASK", help=f"run only these tasks of the suite ({' '.join(task_names)})")
-    b.add_argument("--spaces", nargs="+", metavar="SPACE", help="run only these action spaces (row names, e.g. paper-5 synergy:square)")
+    b.add_argument(
+        "--out", help="results directory (default runs/benchmark_<suite name>); finished runs in it are skipped"
+    )
+    b.add_argument(
+        "--tasks", nargs="+", metavar="TASK", help=f"run only these tasks of the suite ({' '.join(task_names)})"
+    )
+    b.add_argument(
+        "--spaces",
+        nargs="+",
+        metavar="SPACE",
+        help="run only these action spaces (row names, e.g. paper-5 synergy:square)",
+    )
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-random-actions", action="store_true", help="skip the training-free random-action measure")
     b.add_argument("--no-report", action="store_true", help="do not write the report at the end")
     b.set_defaults(func=_benchmark)
+
+
+def _add_report(sub) -> None:
     r = sub.add_parser("report", help="the Markdown table and PNG figures of a benchmark results directory")
     r.add_argument("results_dir")
     r.add_argument("--out", help="output directory (default RESULTS_DIR/report)")
     r.set_defaults(func=_report)
+
+
+def _add_grasp(sub) -> None:
     g = sub.add_parser("grasp", help="the paper's grasp evaluation (Table I): force closures and Q_LRW on YCB objects")
-    g.add_argument("--hands", nargs="+", metavar="HAND", help="presets or TOML paths, optionally HAND:synergy:NAME to sample a synergy's latents (default paper-5 paper-9 paper-12)")
-    g.add_argument("--objects", nargs="+", metavar="YCB_ID", help="YCB ids or their numbers, e.g. 005 013 (default all 12)")
-    g.add_argument("--samples", type=int, default=20_000, help="grasps per object and hand (default 20000, the paper's)")
+    g.add_argument(
+        "--hands",
+        nargs="+",
+        metavar="HAND",
+        help="presets or TOML paths, optionally HAND:synergy:NAME to sample a synergy's latents (default "
+        "paper-5 paper-9 paper-12)",
+    )
+    g.add_argument(
+        "--objects", nargs="+", metavar="YCB_ID", help="YCB ids or their numbers, e.g. 005 013 (default all 12)"
+    )
+    g.add_argument(
+        "--samples", type=int, default=20_000, help="grasps per object and hand (default 20000, the paper's)"
+    )
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--actuator-range", type=float, default=4.0, help="half-width of each actuator's draw around the pre-grasp, mm (default 4)")
+    g.add_argument(
+        "--actuator-range",
+        type=float,
+        default=4.0,
+        help="half-width of each actuator's draw around the pre-grasp, mm (default 4)",
+    )
     g.add_argument("--json", help="write the results here")
     g.add_argument("--plot", help="write a grouped bar figure (PNG) here")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.set_defaults(func=_grasp)
+
+
+def _add_enjoy(sub) -> None:
     e = sub.add_parser("enjoy", help="replay a trained policy, optionally to a GIF or MP4")
     e.add_argument("run_dir")
     e.add_argument("--episodes", type=int, default=3)
@@ -298,13 +463,15 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--mp4", help="write the frames to this MP4 (needs imageio[ffmpeg])")
     e.add_argument("--seed", type=int, default=2_000_000)
     e.set_defaults(func=_enjoy)
+
+
+def _add_export(sub) -> None:
     x = sub.add_parser("export", help="write a hand as an MJCF (MuJoCo) or URDF model (docs/export.md)")
-    x.add_argument("--hand", default="paper-9", help="preset name or TOML path (default paper-9)")
+    x.add_argument("--hand", default=DEFAULT_HAND, help=f"preset name or TOML path (default {DEFAULT_HAND})")
     x.add_argument("--format", required=True, help="mjcf or urdf (urdf also writes FILE's .loops.json sidecar)")
     x.add_argument("--out", required=True, metavar="FILE", help="the file to write")
     x.add_argument("--base", default="fixed", help="fixed (welded at the mount pose, default) or free")
     x.set_defaults(func=_export)
-    return p
 
 
 def main(argv=None) -> int:

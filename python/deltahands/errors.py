@@ -34,8 +34,22 @@ class InternalError(DeltaHandsError, RuntimeError):
     own `PanicException`, a `BaseException`, ``except Exception`` catches it."""
 
 
+class UsefulStateUnavailable(DeltaHandsError):
+    """An env does not expose what a task's useful-state test reads (the benchmark's
+    training-free measure; for example the cube's needs the privileged observations)."""
+
+
 class ClosedEnvironmentError(DeltaHandsError, _gym_error.ClosedEnvironmentError):
     """A call on an env after its `close()` (also Gymnasium's ClosedEnvironmentError)."""
 
 
-__all__ = ["DeltaHandsError", "ConfigError", "UnknownNameError", "ArgumentError", "ClosedEnvironmentError", "InternalError", "MissingExtraError"]
+__all__ = [
+    "DeltaHandsError",
+    "ConfigError",
+    "UnknownNameError",
+    "ArgumentError",
+    "ClosedEnvironmentError",
+    "InternalError",
+    "MissingExtraError",
+    "UsefulStateUnavailable",
+]

@@ -76,7 +76,9 @@ class PyBulletHand:
         kwargs = {}
         if not fixed:
             kwargs = {"basePosition": mount["position"], "baseOrientation": p.getQuaternionFromEuler(mount["rpy"])}
-        self.body = p.loadURDF(str(urdf_path), useFixedBase=fixed, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client, **kwargs)
+        self.body = p.loadURDF(
+            str(urdf_path), useFixedBase=fixed, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client, **kwargs
+        )
         self.link = {p.getBodyInfo(self.body, physicsClientId=client)[0].decode(): -1}
         self.joint = {}
         for j in range(p.getNumJoints(self.body, physicsClientId=client)):
@@ -107,8 +109,14 @@ class PyBulletHand:
                 p.changeConstraint(cid, maxForce=max_force, physicsClientId=client)
             self.constraints.append(cid)
         self.carriages = [self.joint[j] for a in self.sidecar["actuators"] for j in a["joints"]]
-        passive = [j for j in self.joint.values() if j not in self.carriages and p.getJointInfo(self.body, j, physicsClientId=client)[2] != p.JOINT_FIXED]
-        p.setJointMotorControlArray(self.body, passive, p.VELOCITY_CONTROL, forces=[0.0] * len(passive), physicsClientId=client)
+        passive = [
+            j
+            for j in self.joint.values()
+            if j not in self.carriages and p.getJointInfo(self.body, j, physicsClientId=client)[2] != p.JOINT_FIXED
+        ]
+        p.setJointMotorControlArray(
+            self.body, passive, p.VELOCITY_CONTROL, forces=[0.0] * len(passive), physicsClientId=client
+        )
         self.set_actuators(np.zeros(len(self.sidecar["actuators"])))
 
     def _com_frame(self, link: int):
@@ -127,12 +135,19 @@ class PyBulletHand:
         acts = self.sidecar["actuators"]
         if a.shape != (len(acts),) or not np.all(np.isfinite(a)):
             raise ArgumentError(f"argument `actuators`: expected {len(acts)} finite values, got shape {a.shape}")
-        for v, act in zip(a, acts):
+        for v, act in zip(a, acts, strict=False):
             lo, hi = act["range"]
             if not lo - 1e-12 <= v <= hi + 1e-12:
                 raise ArgumentError(f"argument `actuators`: {act['name']} = {v} m is outside [{lo}, {hi}] m")
             for name in act["joints"]:
-                self._p.setJointMotorControl2(self.body, self.joint[name], self._p.POSITION_CONTROL, targetPosition=float(v), force=40.0, physicsClientId=self.client)
+                self._p.setJointMotorControl2(
+                    self.body,
+                    self.joint[name],
+                    self._p.POSITION_CONTROL,
+                    targetPosition=float(v),
+                    force=40.0,
+                    physicsClientId=self.client,
+                )
 
     def _frame(self, link: int):
         p = self._p
@@ -156,7 +171,16 @@ class PyBulletHand:
         return np.array(out)
 
 
-def render_mjcf(xml: str, path, actuators=None, width: int = 960, height: int = 720, azimuth: float = 60.0, elevation: float = -15.0, distance: float | None = None) -> np.ndarray:
+def render_mjcf(
+    xml: str,
+    path,
+    actuators=None,
+    width: int = 960,
+    height: int = 720,
+    azimuth: float = 60.0,
+    elevation: float = -15.0,
+    distance: float | None = None,
+) -> np.ndarray:
     """Render an exported MJCF model to a PNG with MuJoCo's offscreen renderer.
 
     Adds a floor, a light and a sky to a copy of the model (the export has neither), sets the
@@ -173,9 +197,12 @@ def render_mjcf(xml: str, path, actuators=None, width: int = 960, height: int = 
     from PIL import Image
 
     scene = (
-        '<asset><texture name="render_sky" type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.78 0.84 0.9" width="64" height="64"/></asset>\n'
-        '<worldbody>\n<light name="render_key" pos="0.3 -0.3 0.6" dir="-0.5 0.5 -1" directional="true" diffuse="0.7 0.7 0.7"/>\n'
-        '<geom name="render_floor" type="plane" size="0.5 0.5 0.01" rgba="0.92 0.92 0.9 1" contype="0" conaffinity="0"/>'
+        '<asset><texture name="render_sky" type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.78 0.84 0.9" '
+        'width="64" height="64"/></asset>\n'
+        '<worldbody>\n<light name="render_key" pos="0.3 -0.3 0.6" dir="-0.5 0.5 -1" directional="true" '
+        'diffuse="0.7 0.7 0.7"/>\n'
+        '<geom name="render_floor" type="plane" size="0.5 0.5 0.01" rgba="0.92 0.92 0.9 1" contype="0" '
+        'conaffinity="0"/>'
     )
     model = mujoco.MjModel.from_xml_string(xml.replace("<worldbody>", scene, 1))
     model.opt.gravity[:] = 0
@@ -193,7 +220,11 @@ def render_mjcf(xml: str, path, actuators=None, width: int = 960, height: int = 
     try:
         renderer = mujoco.Renderer(model, height, width)
     except mujoco.FatalError as exc:
-        hint = " (mujoco was imported before MUJOCO_GL was set: set MUJOCO_GL=egl before importing it)" if imported_before else ""
+        hint = (
+            " (mujoco was imported before MUJOCO_GL was set: set MUJOCO_GL=egl before importing it)"
+            if imported_before
+            else ""
+        )
         raise RuntimeError(f"MuJoCo's offscreen renderer could not start: {exc}{hint}") from exc
     with renderer:
         renderer.update_scene(data, camera=cam)

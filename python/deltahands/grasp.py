@@ -79,7 +79,12 @@ def quality(points, normals, center, rho, mu: float = PAPER_MU, cone_edges: int 
     if isinstance(cone_edges, bool) or not isinstance(cone_edges, (int, np.integer)) or cone_edges < 3:
         raise ArgumentError(f"argument `cone_edges`: expected an integer >= 3, got {cone_edges!r}")
     fc, eps = _native.grasp_quality(
-        np.ascontiguousarray(p), np.ascontiguousarray(n), np.ascontiguousarray(c), np.ascontiguousarray(r), float(mu), int(cone_edges)
+        np.ascontiguousarray(p),
+        np.ascontiguousarray(n),
+        np.ascontiguousarray(c),
+        np.ascontiguousarray(r),
+        float(mu),
+        int(cone_edges),
     )
     if single:
         return bool(fc[0]), float(eps[0])
@@ -222,10 +227,14 @@ def markdown(result: dict) -> str:
         lines.append(f"| {'mean Q_LRW' if i == 0 else ''} | {h} | " + " | ".join(row) + " |")
     if "paper-5" in hands and "paper-9" in hands:
         r = ratios(result)
-        lines.append("| 5/9 ratio | force closures | " + " | ".join(_fmt(r[o]["force_closures"], ".2f") for o in objs) + " |")
+        lines.append(
+            "| 5/9 ratio | force closures | " + " | ".join(_fmt(r[o]["force_closures"], ".2f") for o in objs) + " |"
+        )
         lines.append("| 5/9 ratio | mean Q | " + " | ".join(_fmt(r[o]["q"], ".2f") for o in objs) + " |")
     lines.append("")
-    lines.append("Objects: " + ", ".join(objs) + f". {result['samples']} samples per object and hand, seed {result['seed']}.")
+    lines.append(
+        "Objects: " + ", ".join(objs) + f". {result['samples']} samples per object and hand, seed {result['seed']}."
+    )
     return "\n".join(lines)
 
 
@@ -240,9 +249,15 @@ def summary_lines(result: dict) -> list[str]:
     p5, p9 = np.array(PAPER_FORCE_CLOSURES["paper-5"]), np.array(PAPER_FORCE_CLOSURES["paper-9"])
     pq = np.array(PAPER_Q["paper-5"]) / np.array(PAPER_Q["paper-9"])
     out = [
-        f"5/9 force-closure ratio over {len(fc)} objects with closures: {min(fc):.2f} to {max(fc):.2f}, median {np.median(fc):.2f} (paper {np.min(p5 / p9):.2f} to {np.max(p5 / p9):.2f}, median {np.median(p5 / p9):.2f})" if fc else "5/9 force-closure ratio: no object with closures",
+        f"5/9 force-closure ratio over {len(fc)} objects with closures: {min(fc):.2f} to {max(fc):.2f}, median "
+        f"{np.median(fc):.2f} (paper {np.min(p5 / p9):.2f} to {np.max(p5 / p9):.2f}, median {np.median(p5 / p9):.2f})"
+        if fc
+        else "5/9 force-closure ratio: no object with closures",
         f"objects where the 5-actuator hand finds more force closures: {more} of {len(fc)} (paper: 12 of 12)",
-        f"5/9 mean-Q ratio: {min(q):.2f} to {max(q):.2f}, median {np.median(q):.2f} (paper {pq.min():.2f} to {pq.max():.2f}, median {np.median(pq):.2f})" if q else "5/9 mean-Q ratio: undefined",
+        f"5/9 mean-Q ratio: {min(q):.2f} to {max(q):.2f}, median {np.median(q):.2f} (paper {pq.min():.2f} to "
+        f"{pq.max():.2f}, median {np.median(pq):.2f})"
+        if q
+        else "5/9 mean-Q ratio: undefined",
     ]
     empty = [o for o, v in r.items() if v["force_closures"] is None]
     if empty:
@@ -283,4 +298,17 @@ def plot(result: dict, path: str) -> None:
     plt.close(fig)
 
 
-__all__ = ["quality", "objects", "object_info", "evaluate", "table", "ratios", "markdown", "summary_lines", "write_json", "plot", "parse_hand", "PAPER_HANDS"]
+__all__ = [
+    "quality",
+    "objects",
+    "object_info",
+    "evaluate",
+    "table",
+    "ratios",
+    "markdown",
+    "summary_lines",
+    "write_json",
+    "plot",
+    "parse_hand",
+    "PAPER_HANDS",
+]

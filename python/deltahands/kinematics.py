@@ -29,7 +29,9 @@ def delta_ik(p, base_radius, ee_radius, link_length, stroke=0.020):
 
 def delta_jacobian(a, base_radius, ee_radius, link_length, stroke=0.020) -> np.ndarray:
     """``dp/da`` (..., 3, 3) of the FK at actuations ``a`` (..., 3)."""
-    return _native.delta_jacobian(as_f64(a, "a"), float(base_radius), float(ee_radius), float(link_length), float(stroke))
+    return _native.delta_jacobian(
+        as_f64(a, "a"), float(base_radius), float(ee_radius), float(link_length), float(stroke)
+    )
 
 
 __all__ = ["delta_fk", "delta_ik", "delta_jacobian", "PAPER_GEOMETRY"]

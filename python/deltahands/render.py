@@ -4,7 +4,8 @@ It draws the table, the palm, each finger's three Delta links from the kinematic
 platforms, the TPU tips and the task's bodies (boxes and cylinders, e.g. the cube and its
 goal as a green wireframe, or the bottle and its cap, whose side faces alternate in shade so
 that its turning shows), the cloth mesh (the half that moves in a fold red, the other
-blue) and the cable (a tube of spheres, its ends dark; a goal curve in green) with a perspective camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
+blue) and the cable (a tube of spheres, its ends dark; a goal curve in green) with a perspective
+camera and flat shading. Pillow's 2D drawing is fast enough for training videos and
 `render_mode="rgb_array"` (docs/performance.md gives the measured frame rate) and needs no GPU, display
 or OpenGL.
 """
@@ -63,7 +64,15 @@ class Renderer:
                 continue  # faces away from the camera
             shade = 0.55 + 0.45 * max(0.0, float(n @ _LIGHT))
             col = tuple(int(c * shade) for c in colour)
-            items.append((float(z[list(face)].mean()), "poly", [tuple(uv[i]) for i in face], None if wire else col, outline or (30, 30, 30)))
+            items.append(
+                (
+                    float(z[list(face)].mean()),
+                    "poly",
+                    [tuple(uv[i]) for i in face],
+                    None if wire else col,
+                    outline or (30, 30, 30),
+                )
+            )
 
     def _cylinder(self, items, centre, rot, radius, half, colour, sides=16, stripes=True):
         a = np.linspace(0, 2 * np.pi, sides, endpoint=False)
@@ -88,7 +97,9 @@ class Renderer:
                 continue
             shade = 0.55 + 0.45 * max(0.0, float(n @ _LIGHT))
             uv, z = self.project(face)
-            items.append((float(z.mean()), "poly", [tuple(p) for p in uv], tuple(int(c * shade) for c in colour), (30, 30, 30)))
+            items.append(
+                (float(z.mean()), "poly", [tuple(p) for p in uv], tuple(int(c * shade) for c in colour), (30, 30, 30))
+            )
 
     def _cloth(self, items, x):
         """The cloth mesh, one quad per grid cell, shaded on both sides: the half that moves
@@ -120,7 +131,9 @@ class Renderer:
         """A goal curve on the table: a thin green line."""
         uv, z = self.project(x)
         for i in range(len(x) - 1):
-            items.append((float(z[i : i + 2].mean()) + 0.01, "line", [tuple(uv[i]), tuple(uv[i + 1])], (40, 160, 60), 2))
+            items.append(
+                (float(z[i : i + 2].mean()) + 0.01, "line", [tuple(uv[i]), tuple(uv[i + 1])], (40, 160, 60), 2)
+            )
 
     def render(self, s: dict) -> np.ndarray:
         img = Image.new("RGB", (self.w, self.h), (236, 240, 245))
@@ -159,7 +172,9 @@ class Renderer:
             col = tuple(b["colour"])
             if b["kind"] == "box":
                 if b["wire"]:
-                    self._box(items, p[:3], quat_matrix(p[3:]), np.asarray(b["size"]), (0, 0, 0), outline=col, wire=True)
+                    self._box(
+                        items, p[:3], quat_matrix(p[3:]), np.asarray(b["size"]), (0, 0, 0), outline=col, wire=True
+                    )
                 else:
                     self._box(items, p[:3], quat_matrix(p[3:]), np.asarray(b["size"]), col)
             else:
@@ -182,5 +197,7 @@ class Renderer:
                 x, y = geom
                 d.ellipse([x - extra, y - extra, x + extra, y + extra], fill=(150, 150, 140))
                 e = 0.8 * extra
-                d.ellipse([x - e - 0.15 * extra, y - e - 0.15 * extra, x + e - 0.15 * extra, y + e - 0.15 * extra], fill=col)
+                d.ellipse(
+                    [x - e - 0.15 * extra, y - e - 0.15 * extra, x + e - 0.15 * extra, y + e - 0.15 * extra], fill=col
+                )
         return np.asarray(img)

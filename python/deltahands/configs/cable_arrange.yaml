@@ -27,7 +27,7 @@ eval:
   episodes_during: 64
   episodes_final: 100
   seed: 1000000  # held-out seeds: training uses seed .. seed + num_envs - 1 and their resets
-# Training aids (deltahands.aids; docs/training.md): 200 scripted straightenings recorded at the
+# Training aids (deltahands.training.aids; docs/training.md): 200 scripted straightenings recorded at the
 # start in this action space with DART noise 0.05 on the executed actions, behaviour
 # cloning of the policy (and value) on them, a BC term after each PPO update, and 30% of
 # the training episodes started from states along the demos; both annealed linearly

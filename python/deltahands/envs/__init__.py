@@ -1,38 +1,35 @@
-"""Gymnasium environments of DeltaHands, registered on import of `deltahands` from the task
-registry (`deltahands.tasks`)."""
+"""Gymnasium environments of DeltaHands, one module per task (``deltahands.envs.<name>``,
+named after its Rust task), registered on import of `deltahands` through the registry
+(`deltahands.tasks`)."""
 
 from __future__ import annotations
 
-import gymnasium as gym
+import importlib
 
+from .. import _native
 from .state import get_state, set_state
 
 
-def register_env(entry) -> None:
-    """Register a task's Gymnasium id. The single env's time limit is Gymnasium's
-    TimeLimit wrapper (the task's default for its default level, or make's
-    max_episode_steps=); make_vec passes it to the vector env, which truncates in Rust."""
-    if entry.id not in gym.registry:
-        gym.register(
-            id=entry.id,
-            entry_point=f"{entry.module}:{entry.single}",
-            vector_entry_point=f"{entry.module}:{entry.vector}",
-            max_episode_steps=entry.time_limit(),
-            disable_env_checker=False,
-        )
-
-
-def register_envs() -> None:
-    """Register every task of the registry."""
-    from .. import tasks
-
-    tasks.entries()
+def task_modules() -> list:
+    """The module of every task of the Rust registry, in its order (the docs' order)."""
+    out = []
+    for t in _native.tasks():
+        try:
+            out.append(importlib.import_module(f"{__name__}.{t['name']}"))
+        except ModuleNotFoundError as e:
+            if e.name != f"{__name__}.{t['name']}":
+                raise
+            raise ImportError(
+                f"the Rust task {t['name']!r} has no Python module deltahands/envs/{t['name']}.py "
+                "(docs/adding-a-task.md)"
+            ) from None
+    return out
 
 
 def __getattr__(name):
-    # ENV_IDS is read from the registry when asked for (the registry imports this package).
     if name == "ENV_IDS":
-        from .. import tasks
-
-        return [e.id for e in tasks.entries()]
+        return [m.TASK.id for m in task_modules()]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["get_state", "set_state", "task_modules", "ENV_IDS"]

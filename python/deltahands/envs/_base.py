@@ -5,7 +5,6 @@ info and rendering logic live here once."""
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -14,27 +13,17 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import _native
 from ..errors import ArgumentError, ClosedEnvironmentError
-from ._common import as_actions, check_num_envs, check_num_threads, check_render_mode, check_seed, reject_unknown, resolve_hand
+from ._common import (
+    as_actions,
+    check_num_envs,
+    check_num_threads,
+    check_render_mode,
+    check_seed,
+    reject_unknown,
+    resolve_hand,
+)
 
 COMMON = ("num_threads", "render_mode")
-#: The single env's own time limit when none is given: none. Through `gymnasium.make` the
-#: time limit is Gymnasium's `TimeLimit` wrapper (the registered default, or make's
-#: `max_episode_steps=`), which a limit of the env's own would silently cap.
-NO_LIMIT = 2**31 - 1
-
-
-def _warn_level_limit(entry, kwargs: dict, limit: int) -> None:
-    """Warn when the registered time limit (the default level's, applied by gymnasium's
-    make and make_vec) cuts short the level that the env arguments chose."""
-    defaults = entry.defaults()
-    if not any(k in kwargs and kwargs[k] != defaults.get(k) for k in entry.arguments):
-        return  # the default level: the limit is the registered one or the caller's own
-    if limit != entry.time_limit():
-        return  # not the registered limit: the caller's own max_episode_steps
-    own = entry.level_time_limit(kwargs)
-    if own != limit:
-        args = ", ".join(f"{k}={kwargs[k]!r}" for k in entry.arguments if k in kwargs and kwargs[k] != defaults.get(k))
-        warnings.warn(f"{entry.id} with {args}: the time limit is the registered {limit} steps (the default level's); this level's own is {own} (deltahands.tasks.get({entry.name!r}).time_limit({args})); pass max_episode_steps={own} to use it", stacklevel=3)
 
 
 class _Renders:
@@ -43,8 +32,6 @@ class _Renders:
 
     _renderer = None
     _closed = False
-    # Whether the first reset has checked the TimeLimit wrapper's limit against the level's.
-    _limit_checked = False
     # Whether a reset (or the single env's set_state) has succeeded; True for envs
     # unpickled from before the flag existed.
     _started = True
@@ -59,7 +46,9 @@ class _Renders:
     def _open(self):
         """The native batch; raises ClosedEnvironmentError after `close()`."""
         if self._closed:
-            raise ClosedEnvironmentError(f"{type(self).__name__} is closed: every call but close() raises; make a new env")
+            raise ClosedEnvironmentError(
+                f"{type(self).__name__} is closed: every call but close() raises; make a new env"
+            )
         return self._batch
 
     def close(self, **kwargs):
@@ -84,11 +73,18 @@ class _Renders:
     @spec.setter
     def spec(self, value):
         # gymnasium.make sets the spec after construction; its `hand` becomes the preset
-        # name or the TOML text, so that spec.to_json() and gym.make(spec) round-trip.
-        if value is not None and "hand" in (value.kwargs or {}):
+        # name or the TOML text, so that spec.to_json() and gym.make(spec) round-trip, and
+        # its `max_episode_steps` is the env's own limit (registered as None: the limit is
+        # Rust's, and tools such as Minari read it from the spec).
+        if value is not None:
             import dataclasses
 
-            value = dataclasses.replace(value, kwargs={**value.kwargs, "hand": _hand_argument(value.kwargs["hand"])})
+            if "hand" in (value.kwargs or {}):
+                value = dataclasses.replace(
+                    value, kwargs={**value.kwargs, "hand": _hand_argument(value.kwargs["hand"])}
+                )
+            if value.max_episode_steps is None and getattr(self, "max_episode_steps", None) is not None:
+                value = dataclasses.replace(value, max_episode_steps=int(self.max_episode_steps))
         self.__dict__["_spec"] = value
 
     def __getstate__(self):
@@ -135,7 +131,10 @@ class _Task:
         spec = resolve_hand(kwargs.get("hand", defaults["hand"]))
         task_config = kwargs.get("task_config")
         if task_config is not None and not isinstance(task_config, dict):
-            raise ArgumentError(f"argument `task_config`: expected a dict of config fields (see deltahands.tasks.default_config({entry.name!r})), got {type(task_config).__name__}")
+            raise ArgumentError(
+                "argument `task_config`: expected a dict of config fields (see "
+                f"deltahands.tasks.default_config({entry.name!r})), got {type(task_config).__name__}"
+            )
         # Only the arguments given go to Rust: the defaults are Rust's.
         args = {k: v for k, v in kwargs.items() if k in defaults and k not in ("hand", "task_config")}
         self._build_args = (entry.native_name, spec, num_envs, threads, args or None, task_config)
@@ -145,10 +144,15 @@ class _Task:
         self.num_threads = threads
         self.observation_layout = self._batch.observation_layout
         self.info_keys = tuple(self._batch.info_keys)
-        limit = self._batch.max_episode_steps
-        self.max_episode_steps = None if limit >= NO_LIMIT else limit
+        #: The episode's time limit in env steps: the env's own (Rust truncates), the
+        #: level's default unless `max_episode_steps` or the task config's says otherwise.
+        self.max_episode_steps = int(self._batch.max_episode_steps)
         cfg = self._batch.config
-        self._kwargs = {"hand": spec, **{k: cfg[k] for k in defaults if k not in ("hand", "task_config")}, "task_config": task_config}
+        self._kwargs = {
+            "hand": spec,
+            **{k: cfg[k] for k in defaults if k not in ("hand", "task_config")},
+            "task_config": task_config,
+        }
         return threads
 
     @property
@@ -179,16 +183,11 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         # RLlib passes its env_config positionally: a dict of these same arguments.
         if config is not None:
             if not isinstance(config, dict):
-                raise ArgumentError(f"argument `config`: expected a dict of env arguments (RLlib's env_config), got {type(config).__name__}")
+                raise ArgumentError(
+                    "argument `config`: expected a dict of env arguments (RLlib's env_config), got "
+                    f"{type(config).__name__}"
+                )
             kwargs = {**dict(config), **kwargs}
-        # See NO_LIMIT: the time limit is the TimeLimit wrapper's unless given here.
-        tc = kwargs.get("task_config")
-        if isinstance(tc, dict) and "max_episode_steps" in tc and tc["max_episode_steps"] is None:
-            kwargs["task_config"] = {k: v for k, v in tc.items() if k != "max_episode_steps"}
-            tc = kwargs["task_config"]
-        self._own_limit = kwargs.get("max_episode_steps") is not None or "max_episode_steps" in (tc if isinstance(tc, dict) else {})
-        if not self._own_limit:
-            kwargs["max_episode_steps"] = NO_LIMIT
         self._build(1, kwargs)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._batch.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self._batch.act_dim,), np.float32)
@@ -196,56 +195,17 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         self._seeded = False
         self._started = False  # a reset or set_state has succeeded
 
-    # The limit of the TimeLimit wrapper around this env (gymnasium.make's), once a reset
-    # through it has found it.
-    _wrapper_limit = None
-
-    def _find_wrapper_limit(self):
-        """Learn the TimeLimit wrapper's limit from the reset it is calling: Gymnasium 1.x
-        gives the unwrapped env a spec without `max_episode_steps`, so the wrapper is where
-        the limit is."""
-        if not self._own_limit and self._wrapper_limit is None:
-            from .state import calling_time_limit
-
-            tl = calling_time_limit(self)
-            if tl is not None and tl._max_episode_steps:
-                self._wrapper_limit = int(tl._max_episode_steps)
-
-    def _follow_time_limit(self, b):
-        """Under gymnasium.make the episode's limit is the TimeLimit wrapper's: the env
-        truncates at the same step itself, so that an episode restored from a state with k
-        steps taken (`env.unwrapped.set_state`) ends after the limit minus k more
-        (TimeLimit's own counter restarts at every reset and would give it the whole
-        limit)."""
-        limit = self._wrapper_limit or (self.spec.max_episode_steps if self.spec is not None else None)
-        if not self._own_limit and limit and b.max_episode_steps != limit:
-            b.set_time_limit(int(limit))
-
     def reset(self, *, seed=None, options=None):
         b = self._open()
         seed = check_seed(seed)
-        self._find_wrapper_limit()
         state = (options or {}).get("state")
         if state is not None:
             # The state has the env's generator: the seed only seeds `np_random`. A bad
             # state raises before anything changes.
             obs = self.set_state(state)
             super().reset(seed=seed)
-            from .state import calling_time_limit
-
-            tl = calling_time_limit(self)
-            if tl is not None:
-                tl._elapsed_steps = b.elapsed_steps(0)
             return obs, {}
         super().reset(seed=seed)
-        self._follow_time_limit(b)
-        if not self._own_limit and not self._limit_checked:
-            from .state import calling_time_limit
-
-            self._limit_checked = True
-            tl = calling_time_limit(self)
-            if tl is not None and tl._max_episode_steps:
-                _warn_level_limit(type(self).TASK, self._build_kwargs, int(tl._max_episode_steps))
         # The batch resets an ended episode in the step that ends it (same-step
         # autoreset); an unseeded reset right after returns that episode's first
         # observation instead of drawing another one.
@@ -262,11 +222,18 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
     def step(self, action):
         b = self._open()
         if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step() (neither a reset nor a set_state of this env has succeeded yet)")
+            raise gym.error.ResetNeeded(
+                "call reset() before step() (neither a reset nor a set_state of this env has succeeded yet)"
+            )
         # A float32 vector of the right shape goes straight to the native step, which
         # checks it is finite and clips it as `as_actions` does; anything else is
         # converted (or refused) here first.
-        if not (type(action) is np.ndarray and action.dtype == np.float32 and action.shape == self.action_space.shape and action.flags.c_contiguous):
+        if not (
+            type(action) is np.ndarray
+            and action.dtype == np.float32
+            and action.shape == self.action_space.shape
+            and action.flags.c_contiguous
+        ):
             action = as_actions(action, self.action_space.shape)
         obs, rew, term, trunc, info, final_obs = b.step_one(action)
         if final_obs is None:
@@ -286,7 +253,6 @@ class DeltaHandsEnv(_Renders, _Task, gym.Env):
         (else `ArgumentError` naming what differs); returns its observation. The steps
         taken in its episode count toward the time limit."""
         b = self._open()
-        self._follow_time_limit(b)
         obs = b.set_state(0, _as_state(state))
         self._pending = None
         self._seeded = self._started = True
@@ -324,7 +290,11 @@ def _as_state(state) -> bytes:
     return bytes(state)
 
 
-_MODES = {AutoresetMode.SAME_STEP: "same_step", AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.DISABLED: "disabled"}
+_MODES = {
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.DISABLED: "disabled",
+}
 
 
 def _autoreset_mode(mode) -> AutoresetMode:
@@ -347,9 +317,6 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         self.num_envs = check_num_envs(num_envs)
         mode = _autoreset_mode(autoreset_mode)
         self._build(self.num_envs, kwargs)
-        # make_vec passes the registered limit as max_episode_steps (the default level's).
-        if kwargs.get("max_episode_steps") == type(self).TASK.time_limit():
-            _warn_level_limit(type(self).TASK, kwargs, int(kwargs["max_episode_steps"]))
         self._batch.autoreset_mode = _MODES[mode]
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
@@ -374,11 +341,16 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
         states = options.pop("state", None)
         if mask is not None:
             if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
-                raise ArgumentError(f"argument `options['reset_mask']`: expected a numpy bool array of shape ({self.num_envs},), got {mask!r}")
+                raise ArgumentError(
+                    f"argument `options['reset_mask']`: expected a numpy bool array of shape ({self.num_envs},), "
+                    f"got {mask!r}"
+                )
             if not mask.any():
                 raise ArgumentError("argument `options['reset_mask']`: at least one value must be True")
         if states is not None and (isinstance(states, (bytes, bytearray)) or len(states) != self.num_envs):
-            raise ArgumentError(f"argument `options['state']`: expected a sequence of {self.num_envs} states (bytes or None)")
+            raise ArgumentError(
+                f"argument `options['state']`: expected a sequence of {self.num_envs} states (bytes or None)"
+            )
         if states is not None:
             # A bad state raises before anything changes: every state is tried on its
             # env first, and the envs are put back if one fails.
@@ -405,10 +377,13 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
     def step(self, actions):
         b = self._open()
         if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step() (neither a reset nor a set_state of these envs has succeeded yet)")
+            raise gym.error.ResetNeeded(
+                "call reset() before step() (neither a reset nor a set_state of these envs has succeeded yet)"
+            )
         if self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
             raise gym.error.ResetNeeded(
-                f"envs {np.flatnonzero(self._ended).tolist()} ended their episodes: with autoreset_mode DISABLED reset them first (reset(options={{'reset_mask': mask}}))"
+                f"envs {np.flatnonzero(self._ended).tolist()} ended their episodes: with autoreset_mode DISABLED "
+                "reset them first (reset(options={'reset_mask': mask}))"
             )
         a = as_actions(actions, self.action_space.shape)
         obs, rew, term, trunc, final_obs, info, final_info, valid = b.step(a)

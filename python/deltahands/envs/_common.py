@@ -28,7 +28,9 @@ def check_num_threads(num_threads, num_envs: int) -> int:
     if num_threads is None:
         return default_threads(num_envs)
     if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or num_threads < 1:
-        raise ArgumentError(f"argument `num_threads`: expected an integer >= 1 or None (all cores), got {num_threads!r}")
+        raise ArgumentError(
+            f"argument `num_threads`: expected an integer >= 1 or None (all cores), got {num_threads!r}"
+        )
     return int(num_threads)
 
 
@@ -82,3 +84,13 @@ __all__ = [
     "as_actions",
     "default_threads",
 ]
+
+
+def layout_slices(layout) -> dict[str, slice]:
+    """The slice of each term of an observation layout (`env.observation_layout`:
+    (name, size, unit) in order)."""
+    out, i = {}, 0
+    for name, size, _ in layout:
+        out[name] = slice(i, i + size)
+        i += size
+    return out

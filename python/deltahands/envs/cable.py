@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..tasks import Curve, TaskEntry
 from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
+from .entry import Curve, TaskEntry
 
 DOC = """
     ## Description
@@ -78,7 +78,8 @@ DOC = """
     Terminated with `info["is_success"]` when the normalised performance is at least 0.8
     and no fingertip holds the cable (arranged and let go). Truncated at the time limit
     (also when that step terminates): 843 steps (42 s), 1.5 times what the scripted
-    straightening needs (the slowest success of 100 seeds, 562 steps; 193 on average). A physics error (non-finite cable or
+    straightening needs (the slowest success of 100 seeds, 562 steps; 193 on average). A physics
+    error (non-finite cable or
     body state, a body escaping) truncates the episode with zero reward and
     `info["physics_error"]`. The info also has `normalized_performance`, `end_to_end` (m),
     `goal_error` (m: `L - e` for `straight`, the mean particle distance to the goal for
@@ -110,34 +111,44 @@ DOC = """
 
     ## Version History
     - v0, 2026-12-21: first version.
+    - v0, 2026-12-24 (same id; every rollout bit-identical): the time limit has one owner,
+      the env itself (Rust counts and truncates). The id is registered without
+      `max_episode_steps`, so `gymnasium.make` adds no `TimeLimit` wrapper; a level's own
+      limit applies without being passed (the warning about the registered limit is gone),
+      and `env.spec.max_episode_steps` reports the env's limit. `gymnasium.make(id,
+      max_episode_steps=N)` is now Gymnasium's `TimeLimit` above the env's own limit (it can
+      only shorten episodes); `task_config={"max_episode_steps": N}` sets the env's own.
 """
 
 
 def _metrics(infos):
     p = np.array([i["normalized_performance"] for i in infos])
     e = np.array([i["end_to_end"] for i in infos])
-    return {"normalized_performance": float(p.mean()), "end_to_end": float(e.mean()), "half_way_rate": float(np.mean(p >= 0.5))}
+    return {
+        "normalized_performance": float(p.mean()),
+        "end_to_end": float(e.mean()),
+        "half_way_rate": float(np.mean(p >= 0.5)),
+    }
 
 
 def _summary(m):
-    return {"final_normalized_performance": m["normalized_performance"], "final_end_to_end": m["end_to_end"], "half_way_rate": m["half_way_rate"]}
+    return {
+        "final_normalized_performance": m["normalized_performance"],
+        "final_end_to_end": m["end_to_end"],
+        "half_way_rate": m["half_way_rate"],
+    }
 
 
 def _describe(s):
-    return f"final normalised performance: {s['final_normalized_performance']:.2f} (end to end {1000 * s['final_end_to_end']:.0f} mm); at least 0.5 in {100 * s['half_way_rate']:.0f}% of episodes"
+    return (
+        f"final normalised performance: {s['final_normalized_performance']:.2f} (end to end "
+        f"{1000 * s['final_end_to_end']:.0f} mm); at least 0.5 in {100 * s['half_way_rate']:.0f}% of episodes"
+    )
 
 
 def _held(venv, obs, info):
     """The cable held by a fingertip (`info["held"]` > 0)."""
     return np.asarray(info["held"]).astype(float) > 0
-
-
-def _hold(env):
-    """The fingertips pressing on the cable (the ceiling's scene): the actuators held, the
-    wrist lowered."""
-    m = env.unwrapped.hand.num_actuators
-    stroke = env.unwrapped.hand.actuator_stroke
-    return lambda o: np.concatenate([2 * o[:, :m] / stroke - 1, np.tile([0.0, 0.0, -1.0], (o.shape[0], 1))], 1).astype(np.float32)
 
 
 TASK = TaskEntry(
@@ -148,13 +159,11 @@ TASK = TaskEntry(
     vector="CableArrangeVectorEnv",
     arguments=("wrist_yaw", "start", "goal"),
     train_config="cable_arrange.yaml",
-    scripted_policy="deltahands.policies:CableScriptedPolicy",
     metrics=_metrics,
     curve=Curve("normalized_performance", "normalised performance", "final normalised performance", 1.0, "", 2),
     summary=_summary,
     describe=_describe,
     useful_state=("cable held by a fingertip (info['held'] > 0)", _held),
-    hold=_hold,
 )
 CAMERA = dict(eye=(0.0, -0.36, 0.24), target=(0.0, 0.0, 0.0), fov_deg=42.0)
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..tasks import Curve, TaskEntry
 from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
+from .entry import Curve, TaskEntry
 
 DOC = """
     ## Description
@@ -62,14 +62,12 @@ DOC = """
     Terminated with `info["is_success"]` when the cap has turned `target_turns` (with `remove`:
     when the thread has let go and the cap's bottom is 10 mm clear of the neck); terminated when
     the free bottle tilts more than 0.5 rad (`info["bottle_fallen"]`). Truncated at the time
-    limit (also when that step terminates): 1.5 times what the scripted gait needs (the slowest of 100 seeds), registered as
-    450 steps (22.5 s) for the default half turn. Other levels need their own, given by
-    `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 248, 1: 855, remove: 1350):
-    pass it as `max_episode_steps` (to `gymnasium.make`, where it is the `TimeLimit` wrapper,
-    or to `make_vec`, where the Rust batch truncates); a vector env built directly with
-    `max_episode_steps=None` uses it. A physics error truncates the episode with zero reward
-    and `info["physics_error"]`. The info also has `turns`, `lift` (m), `contacts` (fingertips
-    touching the cap) and `cap_released`.
+    limit (also when that step terminates): 1.5 times what the scripted gait needs (the slowest of
+    100 seeds): 450 steps (22.5 s) for the default half turn; other levels get their own,
+    `deltahands.envs.cap.time_limit(target_turns, remove)` (0.25: 248, 1: 855, remove: 1350),
+    unless `max_episode_steps` says otherwise (the env's own limit, in Rust). A physics error
+    truncates the episode with zero reward and `info["physics_error"]`. The info also has
+    `turns`, `lift` (m), `contacts` (fingertips touching the cap) and `cap_released`.
 
     ## Arguments
     - `hand` (default `"paper-9"`): preset name, TOML path or `HandSpec`.
@@ -124,6 +122,13 @@ DOC = """
       (`target_turns`, `remove`) and no `max_episode_steps`, the env warns that the
       registered limit (half a turn's 450 steps) cuts it short; `deltahands train` passes
       the level's own.
+    - v0, 2026-12-24 (same id; every rollout bit-identical): the time limit has one owner,
+      the env itself (Rust counts and truncates). The id is registered without
+      `max_episode_steps`, so `gymnasium.make` adds no `TimeLimit` wrapper; a level's own
+      limit applies without being passed (the warning about the registered limit is gone),
+      and `env.spec.max_episode_steps` reports the env's limit. `gymnasium.make(id,
+      max_episode_steps=N)` is now Gymnasium's `TimeLimit` above the env's own limit (it can
+      only shorten episodes); `task_config={"max_episode_steps": N}` sets the env's own.
 """
 
 
@@ -142,20 +147,15 @@ def _summary(m):
 
 
 def _describe(s):
-    return f"final cap angle: {s['final_turns']:.2f} turns; at least a quarter turn in {100 * s['quarter_turn_rate']:.0f}% of episodes"
+    return (
+        f"final cap angle: {s['final_turns']:.2f} turns; at least a quarter turn in "
+        f"{100 * s['quarter_turn_rate']:.0f}% of episodes"
+    )
 
 
 def _all_fingers(venv, obs, info):
     """Every fingertip touching the cap (`info["contacts"]` equals the number of fingers)."""
     return np.asarray(info["contacts"]) >= venv.hand.num_fingers
-
-
-def _hold(env):
-    """The scripted gait's closed grasp on the cap."""
-    from ..policies import CapScriptedPolicy
-
-    close = CapScriptedPolicy(env)._command(0)
-    return lambda o: np.tile(close, (o.shape[0], 1))
 
 
 TASK = TaskEntry(
@@ -166,13 +166,11 @@ TASK = TaskEntry(
     vector="CapTwistVectorEnv",
     arguments=("wrist", "target_turns", "remove", "free_bottle"),
     train_config="cap_twist.yaml",
-    scripted_policy="deltahands.policies:CapScriptedPolicy",
     metrics=_metrics,
     curve=Curve("turns", "cap angle", "final cap angle (turns)", 1.0, "turns", 2),
     summary=_summary,
     describe=_describe,
     useful_state=("every fingertip touching the cap", _all_fingers),
-    hold=_hold,
 )
 
 CAMERA = dict(eye=(0.16, -0.20, 0.19), target=(0.0, 0.0, 0.07), fov_deg=30.0)

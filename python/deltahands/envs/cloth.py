@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..tasks import Curve, TaskEntry
 from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
+from .entry import Curve, TaskEntry
 
 DOC = """
     ## Description
@@ -71,9 +71,10 @@ DOC = """
     and no fingertip holds the cloth (placed and let go). Truncated at the time limit (also
     when that step terminates): 1.5
     times what the scripted fold needs per fold (the slowest of 100 seeds, 83 steps),
-    registered as 125 steps (6.25 s) for one fold; `deltahands.envs.cloth.time_limit(folds)`
-    gives it for a level (249 for two folds, 1.6 times the at most 152 steps that the
-    scripted two-fold gait takes; pass it as `max_episode_steps`). A physics error (non-finite cloth or body state, a body escaping)
+    125 steps (6.25 s) for one fold; a level gets its own, `deltahands.envs.cloth.time_limit(folds)`
+    (249 for two folds, 1.6 times the at most 152 steps that the scripted two-fold gait
+    takes), unless `max_episode_steps` says otherwise (the env's own limit, in Rust). A physics error (non-finite
+    cloth or body state, a body escaping)
     truncates the episode with zero reward and `info["physics_error"]`. The info also has
     `normalized_performance`, `fold_error` (m), `held` (particles held), `pinched` (held
     between two fingertips), `released` and `max_stretch`.
@@ -134,6 +135,13 @@ DOC = """
       episodes succeed, from 22% (a policy change; the env is unchanged). With `folds=2`
       and no `max_episode_steps`, the env warns that the registered limit (one fold's 125
       steps) cuts the level short (its own is 249); `deltahands train` passes the level's.
+    - v0, 2026-12-24 (same id; every rollout bit-identical): the time limit has one owner,
+      the env itself (Rust counts and truncates). The id is registered without
+      `max_episode_steps`, so `gymnasium.make` adds no `TimeLimit` wrapper; a level's own
+      limit applies without being passed (the warning about the registered limit is gone),
+      and `env.spec.max_episode_steps` reports the env's limit. `gymnasium.make(id,
+      max_episode_steps=N)` is now Gymnasium's `TimeLimit` above the env's own limit (it can
+      only shorten episodes); `task_config={"max_episode_steps": N}` sets the env's own.
 """
 
 
@@ -152,20 +160,15 @@ def _summary(m):
 
 
 def _describe(s):
-    return f"final normalised performance: {s['final_normalized_performance']:.2f}; at least 0.5 in {100 * s['half_fold_rate']:.0f}% of episodes"
+    return (
+        f"final normalised performance: {s['final_normalized_performance']:.2f}; at least 0.5 in "
+        f"{100 * s['half_fold_rate']:.0f}% of episodes"
+    )
 
 
 def _pinched(venv, obs, info):
     """The cloth pinched between fingertips (`info["pinched"]`)."""
     return np.asarray(info["pinched"]).astype(float) >= 1
-
-
-def _hold(env):
-    """The fingertips pressing on the cloth (the ceiling's scene): the actuators held, the
-    wrist lowered."""
-    m = env.unwrapped.hand.num_actuators
-    stroke = env.unwrapped.hand.actuator_stroke
-    return lambda o: np.concatenate([2 * o[:, :m] / stroke - 1, np.tile([0.0, 0.0, -1.0], (o.shape[0], 1))], 1).astype(np.float32)
 
 
 TASK = TaskEntry(
@@ -176,13 +179,11 @@ TASK = TaskEntry(
     vector="ClothFoldVectorEnv",
     arguments=("wrist_yaw", "folds", "particle_grid"),
     train_config="cloth_fold.yaml",
-    scripted_policy="deltahands.policies:ClothScriptedPolicy",
     metrics=_metrics,
     curve=Curve("normalized_performance", "normalised performance", "final normalised performance", 1.0, "", 2),
     summary=_summary,
     describe=_describe,
     useful_state=("cloth pinched between fingertips (info['pinched'])", _pinched),
-    hold=_hold,
 )
 CAMERA = dict(eye=(0.17, -0.20, 0.10), target=(0.0, 0.01, 0.012), fov_deg=34.0)
 

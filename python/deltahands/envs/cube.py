@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..tasks import Curve, TaskEntry
+from ..errors import UsefulStateUnavailable
 from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
+from ._common import layout_slices
+from .entry import Curve, TaskEntry
 
 DOC = """
     ## Description
@@ -68,10 +70,9 @@ DOC = """
     0.1 rad and have been for at least 5 consecutive steps; the episode goes on (an episode
     counts as a success when it is true at its last step, as in Gymnasium-Robotics' hand
     tasks). Terminated on a drop (the cube 15 mm below its start or 30 mm away sideways,
-    `info["dropped"]`); truncated at the time limit, 100 steps (5 s) unless `max_episode_steps`
-    says otherwise (with `gymnasium.make` it is Gymnasium's `TimeLimit` wrapper; with `make_vec`
-    the Rust batch truncates); the step that reaches the limit is truncated even when it also
-    terminates. A physics
+    `info["dropped"]`); truncated at the env's time limit, 100 steps (5 s) unless
+    `max_episode_steps` says otherwise (the env's own, in Rust, in every env kind; see
+    Arguments); the step that reaches the limit is truncated even when it also terminates. A physics
     error (non-finite state, a body escaping) truncates the episode with zero reward and
     `info["physics_error"]`; its final observation has non-finite values set to 0.
 
@@ -81,7 +82,9 @@ DOC = """
       Space; `wrist` (default `False`).
     - `privileged` (default `True`): include the privileged observation terms.
     - `start` (default `"hand"`): `"hand"` or `"table"`.
-    - `max_episode_steps` (default `None`: 100 steps).
+    - `max_episode_steps` (default `None`: 100 steps): the env's own time limit. Through
+      `gymnasium.make` pass it as `task_config={"max_episode_steps": N}`: make's own
+      `max_episode_steps=N` adds Gymnasium's `TimeLimit` above it, which can only shorten.
     - `task_config` (default `None`): a dict that overrides any field of the task's config,
       `deltahands.tasks.default_config("cube")` (reward weights, randomisation ranges, goal
       ranges, success thresholds, physics), for example
@@ -120,6 +123,13 @@ DOC = """
       with the hardest cubes the episodes draw, not only the middle one.
       A rollout in which no tip is pushed that far is bit-for-bit unchanged (random-action
       rollouts of paper-12, paper-9 and paper-5 checked).
+    - v0, 2026-12-24 (same id; every rollout bit-identical): the time limit has one owner,
+      the env itself (Rust counts and truncates). The id is registered without
+      `max_episode_steps`, so `gymnasium.make` adds no `TimeLimit` wrapper; a level's own
+      limit applies without being passed (the warning about the registered limit is gone),
+      and `env.spec.max_episode_steps` reports the env's limit. `gymnasium.make(id,
+      max_episode_steps=N)` is now Gymnasium's `TimeLimit` above the env's own limit (it can
+      only shorten episodes); `task_config={"max_episode_steps": N}` sets the env's own.
 """
 
 
@@ -131,37 +141,41 @@ YAW_WEIGHT = 0.05
 def _metrics(infos):
     d = np.array([i["goal_distance"] for i in infos])
     e = np.array([i["yaw_error"] for i in infos])
-    return {"goal_distance": float(np.mean(d + YAW_WEIGHT * e)), "position_error": float(d.mean()), "yaw_error": float(e.mean())}
+    return {
+        "goal_distance": float(np.mean(d + YAW_WEIGHT * e)),
+        "position_error": float(d.mean()),
+        "yaw_error": float(e.mean()),
+    }
 
 
 def _summary(m):
-    return {"final_pose_error_m": m["goal_distance"], "final_goal_distance_m": m["position_error"], "final_yaw_error_rad": m["yaw_error"]}
+    return {
+        "final_pose_error_m": m["goal_distance"],
+        "final_goal_distance_m": m["position_error"],
+        "final_yaw_error_rad": m["yaw_error"],
+    }
 
 
 def _describe(s):
-    return f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error {s['final_yaw_error_rad']:.3f} rad"
+    return (
+        f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error {s['final_yaw_error_rad']:.3f} rad"
+    )
 
 
 def _held(venv, obs, info):
     """A stable grasp: the cube not dropped (the episode still on), still (under 1 cm/s and
     0.5 rad/s) and touched by at least two fingertips (contact force over 0.05 N)."""
-    from ..benchmark import UsefulStateUnavailable
-    from ..policies import _slices
-
-    sl = _slices(venv.observation_layout)
+    sl = layout_slices(venv.observation_layout)
     if "cube_velocity" not in sl or "fingertip_forces" not in sl:
         raise UsefulStateUnavailable("needs the privileged observations (cube_velocity, fingertip_forces)")
     n = obs.shape[0]
     vel = obs[:, sl["cube_velocity"]]
     tips = np.linalg.norm(obs[:, sl["fingertip_forces"]].reshape(n, venv.hand.num_fingers, 3), axis=-1)
-    return (np.linalg.norm(vel[:, :3], axis=1) < 0.01) & (np.linalg.norm(vel[:, 3:], axis=1) < 0.5) & ((tips > 0.05).sum(axis=1) >= 2)
-
-
-def _hold(env):
-    """Actions that keep the cube in its reset grasp."""
-    m = env.unwrapped.hand.num_actuators
-    stroke = env.unwrapped.hand.actuator_stroke
-    return lambda o: (2 * o[:, :m] / stroke - 1).astype(np.float32)
+    return (
+        (np.linalg.norm(vel[:, :3], axis=1) < 0.01)
+        & (np.linalg.norm(vel[:, 3:], axis=1) < 0.5)
+        & ((tips > 0.05).sum(axis=1) >= 2)
+    )
 
 
 TASK = TaskEntry(
@@ -172,13 +186,11 @@ TASK = TaskEntry(
     vector="CubeRepositionVectorEnv",
     arguments=("wrist", "start"),
     train_config="cube_reposition.yaml",
-    scripted_policy="deltahands.policies:CubeScriptedPolicy",
     metrics=_metrics,
     curve=Curve("goal_distance", "pose error", "final pose error (mm, 0.1 rad = 5 mm)", 1e3, "mm", 1),
     summary=_summary,
     describe=_describe,
     useful_state=("cube held in a stable grasp (not dropped, still, >= 2 fingertips in contact)", _held),
-    hold=_hold,
 )
 
 

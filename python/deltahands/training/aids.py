@@ -2,7 +2,7 @@
 default: they change how PPO is trained, never the task (its reward, success criterion
 and metrics stay the env's, so results stay comparable).
 
-- `demos`: the scripted policy's demonstrations (`deltahands.demos`), recorded at the start
+- `demos`: the scripted policy's demonstrations (`deltahands.training.demos`), recorded at the start
   of the run in the run's action space (`episodes` of them from seed `seed`, the executed
   actions perturbed by Gaussian `noise`, the teacher's actions the labels: DART) unless a
   `dataset` is given. The other aids use them.
@@ -30,13 +30,19 @@ DEFAULTS = {
     "demos": {"dataset": None, "episodes": 200, "seed": 2_000_000, "noise": 0.0},
     "bc": {"enabled": False, "epochs": 30, "batch_size": 256, "learning_rate": 1e-3, "value": True, "log_std": None},
     "bc_during": {"enabled": False, "coef": 1.0, "steps": 10, "batch_size": 256, "anneal_timesteps": 1_000_000},
-    "curriculum": {"enabled": False, "fraction": 0.3, "points": [0.25, 0.5, 0.75, 0.9], "episodes": 64, "anneal_timesteps": 1_000_000},
+    "curriculum": {
+        "enabled": False,
+        "fraction": 0.3,
+        "points": [0.25, 0.5, 0.75, 0.9],
+        "episodes": 64,
+        "anneal_timesteps": 1_000_000,
+    },
 }
 
 
 def settings(cfg: dict) -> dict:
     """The config's aids with every default filled in; unknown keys are a ConfigError."""
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     given = cfg.get("aids") or {}
     out = copy.deepcopy(DEFAULTS)
@@ -85,17 +91,25 @@ _VALUES = {
     "coef": (lambda v: _is_num(v, 0), "a number >= 0"),
     "anneal_timesteps": (lambda v: _is_num(v, 0, open_lo=True), "a number > 0"),
     "fraction": (lambda v: _is_num(v, 0, 1), "a number in [0, 1]"),
-    "points": (lambda v: isinstance(v, list) and len(v) > 0 and all(_is_num(p, 0, 1) for p in v), "a non-empty list of numbers in [0, 1]"),
+    "points": (
+        lambda v: isinstance(v, list) and len(v) > 0 and all(_is_num(p, 0, 1) for p in v),
+        "a non-empty list of numbers in [0, 1]",
+    ),
 }
 
 
 def check(cfg: dict) -> dict:
     """`settings(cfg)`, with every value checked too: a ConfigError names each bad field."""
-    from .errors import ConfigError
+    from ..errors import ConfigError
 
     a = settings(cfg)
     given = cfg.get("aids") or {}
-    problems = [f"aids.{k}.{kk}: expected {_VALUES[kk][1]}, got {vv!r}" for k, v in given.items() for kk, vv in v.items() if kk in _VALUES and not _VALUES[kk][0](vv)]
+    problems = [
+        f"aids.{k}.{kk}: expected {_VALUES[kk][1]}, got {vv!r}"
+        for k, v in given.items()
+        for kk, vv in v.items()
+        if kk in _VALUES and not _VALUES[kk][0](vv)
+    ]
     if problems:
         raise ConfigError("; ".join(problems))
     return a
@@ -115,7 +129,7 @@ def seed_normalization(norm, demos, gamma: float) -> None:
         # VecNormalize scales rewards by the std of the running discounted return.
         ret = np.zeros(1)
         rets = []
-        for r, start in zip(demos.rewards, demos.episode_starts):
+        for r, start in zip(demos.rewards, demos.episode_starts, strict=False):
             if start:
                 ret[:] = 0.0
             ret = ret * gamma + r
@@ -137,7 +151,19 @@ def _nll(policy, obs, act):
     return -dist.log_prob(act).mean()
 
 
-def behaviour_clone(model, norm, demos, epochs: int, batch_size: int, learning_rate: float, value: bool, gamma: float, log_std=None, seed: int = 0, log=None) -> dict:
+def behaviour_clone(
+    model,
+    norm,
+    demos,
+    epochs: int,
+    batch_size: int,
+    learning_rate: float,
+    value: bool,
+    gamma: float,
+    log_std=None,
+    seed: int = 0,
+    log=None,
+) -> dict:
     """BC pre-training of `model`'s policy on `demos` (normalised by `norm`); returns the
     first and last epoch's mean negative log-likelihood."""
     import torch
@@ -177,7 +203,9 @@ def behaviour_clone(model, norm, demos, epochs: int, batch_size: int, learning_r
     return {"nll_first": hist[0] if hist else None, "nll_last": hist[-1] if hist else None, "samples": n}
 
 
-def bc_during_callback(demos, norm, coef: float, steps: int, batch_size: int, anneal: float, learning_rate: float, seed: int = 0):
+def bc_during_callback(
+    demos, norm, coef: float, steps: int, batch_size: int, anneal: float, learning_rate: float, seed: int = 0
+):
     """An SB3 callback: after each PPO update, `steps` BC gradient steps on demo batches
     with weight `coef * (1 - t / anneal)` (none once it reaches 0)."""
     import torch

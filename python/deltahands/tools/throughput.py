@@ -1,17 +1,18 @@
-"""Env throughput: ``python -m deltahands.throughput [--task NAME|all] [--quick] [--json OUT]``.
+"""Env throughput: ``python -m deltahands.tools.throughput [--task NAME|all] [--quick] [--json OUT]``.
 
 For 1, 16, 64 and 256 envs on 1 thread and on all threads, the task's env steps/s with
 uniform random actions (absolute targets: the worst case), policy-like actions (delta mode,
 Gaussian with std exp(-1), what a fresh PPO policy of the shipped configs sends) and holding
 the object (the cube held still in its reset grasp; the cap pinched by the closed fingers:
-the situation of the ceiling's scene; the cloth pressed by the lowered fingertips), beside the physics-only ceiling of the same schedule (worlds of that
+the situation of the ceiling's scene; the cloth pressed by the lowered fingertips), beside the
+physics-only ceiling of the same schedule (worlds of that
 held scene stepped with no task logic);
 then PPO's steps/s with this env against the same PPO on a zero-cost env of equal spaces.
 
 Against another commit, in one run (the machine's speed drifts, so a ratio is only good
 between figures taken side by side):
 
-    python -m deltahands.throughput --baseline REV --rounds 3 --task all --json speed.json
+    python -m deltahands.tools.throughput --baseline REV --rounds 3 --task all --json speed.json
 
 builds REV once into ``target/bench-baseline/<commit>/`` (a git worktree and a venv that
 sees this environment's packages), then alternates `bench_probe.py` runs of this build and of
@@ -34,21 +35,35 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from . import _native, tasks
-from .hands import resolve_hand
+from .. import _native, policies, tasks
+from ..hands import DEFAULT_HAND, resolve_hand
 
 
-def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "paper-9", actions: str = "random", task: str = "cube") -> float:
+def env_rate(
+    num_envs: int,
+    threads: int,
+    seconds: float = 2.0,
+    hand: str = DEFAULT_HAND,
+    actions: str = "random",
+    task: str = "cube",
+) -> float:
     """Env steps/s with `actions="random"` (uniform in [-1, 1], absolute targets: the worst
     case, fingers jumping every step), `"policy"` (what a fresh PPO policy of the shipped
     configs sends: delta actions, Gaussian with std exp(-1)), or `"hold"` (the object held as
     in the physics-only ceiling's scene: the cube in its reset grasp, the cap pinched)."""
     mode = "delta" if actions == "policy" else "absolute"
     entry = tasks.get(task)
-    env = gym.make_vec(entry.id, num_envs=num_envs, vectorization_mode="vector_entry_point", hand=hand, num_threads=threads, action_mode=mode)
+    env = gym.make_vec(
+        entry.id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        hand=hand,
+        num_threads=threads,
+        action_mode=mode,
+    )
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
-    hold = entry.hold(env)
+    hold = policies.hold(entry.name, env)
     if actions == "policy":
         acts = [np.clip(rng.normal(0, np.exp(-1), env.action_space.shape), -1, 1).astype(np.float32) for _ in range(16)]
     else:
@@ -61,7 +76,7 @@ def env_rate(num_envs: int, threads: int, seconds: float = 2.0, hand: str = "pap
     return n / (time.perf_counter() - t0)
 
 
-def ceiling(num_envs: int, threads: int, hand: str = "paper-9", task: str = "cube") -> float:
+def ceiling(num_envs: int, threads: int, hand: str = DEFAULT_HAND, task: str = "cube") -> float:
     steps = max(20, int(4000 / num_envs))
     return _native.physics_ceiling(resolve_hand(hand), num_envs, threads, steps, task=task)
 
@@ -70,9 +85,9 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000, task: str = "cube"):
     """(env steps/s of PPO on the task's env, on a zero-cost env of equal spaces)."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+    from stable_baselines3.common.vec_env import VecEnv
 
-    from .sb3 import make_vec_env
+    from ..sb3 import make_vec_env
 
     torch.set_num_threads(1)
     real = make_vec_env(tasks.get(task).id, num_envs=num_envs, seed=0)
@@ -89,7 +104,12 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000, task: str = "cube"):
             pass
 
         def step_wait(self):
-            return self._obs.copy(), np.zeros(self.num_envs, np.float32), np.zeros(self.num_envs, bool), [{} for _ in range(self.num_envs)]
+            return (
+                self._obs.copy(),
+                np.zeros(self.num_envs, np.float32),
+                np.zeros(self.num_envs, bool),
+                [{} for _ in range(self.num_envs)],
+            )
 
         def close(self):
             pass
@@ -106,7 +126,7 @@ def ppo_rates(num_envs: int = 64, timesteps: int = 40_000, task: str = "cube"):
         def env_is_wrapped(self, cls, indices=None):
             return [False] * self.num_envs
 
-    from .train import load_config
+    from ..training.train import load_config
 
     ppo = load_config(task=task)["ppo"]  # the task's shipped PPO settings
     out = []
@@ -122,7 +142,16 @@ PROBE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_probe.py
 #: The probe's figures, in the order the comparison prints them.
 #: The probe's figures: env steps/s, but `scaling` (a ratio) and the two single-env step
 #: times in us (`python_overhead_us`, lower is better, and `single_native_us`).
-FIGURES = ("random_64", "policy_64", "random_64_one_thread", "scaling", "single_gym_make", "python_overhead_us", "single_native_us", "ceiling_64")
+FIGURES = (
+    "random_64",
+    "policy_64",
+    "random_64_one_thread",
+    "scaling",
+    "single_gym_make",
+    "python_overhead_us",
+    "single_native_us",
+    "ceiling_64",
+)
 
 
 def run_probe(python: str, task: str, seconds: float) -> dict:
@@ -189,9 +218,23 @@ def against_baseline(rev: str, names, rounds: int, seconds: float, log=print) ->
             for python, into in order if r % 2 == 0 else order[::-1]:
                 into[t].append(run_probe(python, t, seconds))
             if current[t][-1]["deltahands"] == baseline[t][-1]["deltahands"]:
-                raise RuntimeError(f"the baseline venv imports the same deltahands as this one ({base}: {current[t][-1]['deltahands']})")
-            log(f"round {r + 1}/{rounds}, {t}: random_64 {current[t][-1]['random_64']:,.0f} (this build) and {baseline[t][-1]['random_64']:,.0f} (baseline)")
-    return {"baseline": rev, "baseline_commit": _git("rev-parse", rev), "rounds": rounds, "seconds": seconds, "current": current, "baseline_runs": baseline, "table": compare(current, baseline)}
+                raise RuntimeError(
+                    f"the baseline venv imports the same deltahands as this one ({base}: "
+                    f"{current[t][-1]['deltahands']})"
+                )
+            log(
+                f"round {r + 1}/{rounds}, {t}: random_64 {current[t][-1]['random_64']:,.0f} (this build) and "
+                f"{baseline[t][-1]['random_64']:,.0f} (baseline)"
+            )
+    return {
+        "baseline": rev,
+        "baseline_commit": _git("rev-parse", rev),
+        "rounds": rounds,
+        "seconds": seconds,
+        "current": current,
+        "baseline_runs": baseline,
+        "table": compare(current, baseline),
+    }
 
 
 def _meta() -> dict:
@@ -199,16 +242,27 @@ def _meta() -> dict:
         commit = _git("rev-parse", "HEAD", cwd=os.path.dirname(os.path.abspath(__file__)))
     except (OSError, subprocess.CalledProcessError):
         commit = None
-    return {"machine": platform.processor() or platform.machine(), "cores": os.cpu_count(), "commit": commit, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    return {
+        "machine": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "commit": commit,
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m deltahands.throughput")
+    p = argparse.ArgumentParser(prog="python -m deltahands.tools.throughput")
     p.add_argument("--task", default="cube", choices=tasks.names() + ["all"], help="the task, or all (default cube)")
     p.add_argument("--quick", action="store_true", help="shorter runs (CI)")
     p.add_argument("--no-ppo", action="store_true", help="skip the PPO comparison")
-    p.add_argument("--json", metavar="OUT", help="also write the figures to OUT as JSON (to compare commits on one machine)")
-    p.add_argument("--baseline", metavar="REV", help="compare with commit REV, built once into target/bench-baseline/, in alternating runs")
+    p.add_argument(
+        "--json", metavar="OUT", help="also write the figures to OUT as JSON (to compare commits on one machine)"
+    )
+    p.add_argument(
+        "--baseline",
+        metavar="REV",
+        help="compare with commit REV, built once into target/bench-baseline/, in alternating runs",
+    )
     p.add_argument("--rounds", type=int, default=3, help="with --baseline: runs per side and task (default 3)")
     args = p.parse_args(argv)
     if args.rounds < 1:
@@ -235,8 +289,14 @@ def _table(task: str, secs: float, quick: bool, no_ppo: bool) -> dict:
     """Print the task's table (and the PPO comparison); return its figures."""
     cores = os.cpu_count() or 1
     rows = []
-    print(f"machine: {platform.processor() or platform.machine()}, {cores} cores; {task} task, paper-9 hand, 20 Hz (5 x 10 ms physics steps)")
-    print(f"{'envs':>5} {'threads':>7} {'random actions':>15} {'policy-like':>12} {'holding the ' + task:>17} {'physics ceiling':>16} {'share (hold)':>13}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {cores} cores; {task} task, paper-9 hand, 20 Hz "
+        "(5 x 10 ms physics steps)"
+    )
+    print(
+        f"{'envs':>5} {'threads':>7} {'random actions':>15} {'policy-like':>12} {'holding the ' + task:>17} "
+        f"{'physics ceiling':>16} {'share (hold)':>13}"
+    )
     for n in (1, 16, 64, 256):
         for th in sorted({1, cores}):
             r = env_rate(n, th, secs, task=task)
@@ -247,14 +307,20 @@ def _table(task: str, secs: float, quick: bool, no_ppo: bool) -> dict:
             rows.append({"envs": n, "threads": th, "random": r, "policy": pl, "hold": h, "ceiling": c})
     out: dict = {"rows": rows}
     if task in ("cloth", "cable"):
-        cost = _native.substep_cost(task, resolve_hand("paper-9"), 16, 50 if quick else 200)
+        cost = _native.substep_cost(task, resolve_hand(DEFAULT_HAND), 16, 50 if quick else 200)
         body = "one 20 x 20 cloth" if task == "cloth" else "one 40-particle cable"
-        print(f"{task}: {cost * 1e6:.1f} us per substep of {body} on one thread (2.5 ms substeps, 20 per env step: {cost * 20 * 1e3:.2f} ms of {task} per env step)")
+        print(
+            f"{task}: {cost * 1e6:.1f} us per substep of {body} on one thread (2.5 ms substeps, 20 per env step: "
+            f"{cost * 20 * 1e3:.2f} ms of {task} per env step)"
+        )
         out[f"{task}_substep_s"] = cost
     if not no_ppo:
         ppo, free = ppo_rates(64, 8_192 if quick else 65_536, task=task)
         env_share = (1 / ppo - 1 / free) / (1 / ppo)
-        print(f"PPO (shipped {task} config, 64 envs, torch 1 thread): {ppo:.0f} env steps/s with the {task} env, {free:.0f} with a zero-cost env of equal spaces; the env's share of PPO wall time: {env_share:.0%}")
+        print(
+            f"PPO (shipped {task} config, 64 envs, torch 1 thread): {ppo:.0f} env steps/s with the {task} env, "
+            f"{free:.0f} with a zero-cost env of equal spaces; the env's share of PPO wall time: {env_share:.0%}"
+        )
         out["ppo"] = {"with_env": ppo, "zero_cost_env": free, "env_share": env_share}
     return out
 

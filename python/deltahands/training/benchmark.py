@@ -14,7 +14,7 @@ where it stopped. Before training, each cell's training-free random-action measu
 written to ``OUT/random_actions/TASK/SPACE.json``.
 
 Tasks whose env id is not registered in this install (an env still being built) or that
-:mod:`deltahands.train` cannot train yet are skipped with the reason printed and written to
+:mod:`deltahands.training.train` cannot train yet are skipped with the reason printed and written to
 ``OUT/status.json``; ``tasks=[...]`` (``--tasks``) runs a subset.
 """
 
@@ -37,10 +37,10 @@ from importlib import metadata, resources
 import numpy as np
 import yaml
 
-from .errors import ArgumentError, ConfigError
+from ..errors import ArgumentError, ConfigError, UsefulStateUnavailable
+from .config import check as check_train_config
+from .config import parse_yaml
 from .train import set_dotted
-from .train_config import check as check_train_config
-from .train_config import parse_yaml
 
 SUITE_KEYS = {"name", "description", "seeds", "random_actions", "tasks"}
 TASK_KEYS = {"task", "name", "env_id", "config", "timesteps", "set", "seeds", "random_actions", "action_spaces"}
@@ -50,7 +50,11 @@ RANDOM_KEYS = {"samples", "sequence", "hold_steps", "seed"}
 #: actions, each held for 30 env steps (1.5 s, time for the 15 mm/s servos to get there).
 RANDOM_DEFAULTS = {"samples": 256, "sequence": 2, "hold_steps": 30, "seed": 0}
 #: Written into every results folder: the large binary files stay out of git.
-GITIGNORE = "# written by deltahands benchmark: keep the large binaries out of git\nmodel.zip\nvecnormalize.pkl\nevents.out.tfevents.*\n# the recorded demonstrations (Minari datasets, ~80 MB a run) and resume checkpoints\ndemos/\ncheckpoint/\n"
+GITIGNORE = (
+    "# written by deltahands benchmark: keep the large binaries out of "
+    "git\nmodel.zip\nvecnormalize.pkl\nevents.out.tfevents.*\n# the recorded demonstrations (Minari datasets, "
+    "~80 MB a run) and resume checkpoints\ndemos/\ncheckpoint/\n"
+)
 
 
 def slug(name: str) -> str:
@@ -94,7 +98,10 @@ def find_suite(path: str) -> str:
         return path
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     for base in (os.getcwd(), repo):
-        for cand in (os.path.join(base, "training", "suites", path), os.path.join(base, "training", "suites", f"{path}.yaml")):
+        for cand in (
+            os.path.join(base, "training", "suites", path),
+            os.path.join(base, "training", "suites", f"{path}.yaml"),
+        ):
             if os.path.isfile(cand):
                 return cand
     raise ArgumentError(f"argument `suite`: no such file {path!r} (nor training/suites/{path}.yaml)")
@@ -112,7 +119,7 @@ def _check_keys(where, d, allowed, problems):
 
 def _fill_from_registry(t: dict) -> None:
     """A suite task's row name and env id default to its registry entry's."""
-    from . import tasks
+    from .. import tasks
 
     if t.get("task") in tasks.names():
         e = tasks.get(t["task"])
@@ -137,7 +144,11 @@ def load_suite(path: str) -> dict:
     if "name" in suite and not isinstance(suite["name"], str):
         problems.append(f"suite.name: expected a string, got {suite['name']!r}")
     seeds = suite.get("seeds", [])
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+    if (
+        not isinstance(seeds, list)
+        or not seeds
+        or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds)
+    ):
         problems.append(f"suite.seeds: expected a non-empty list of integers, got {seeds!r}")
     _check_keys("suite.random_actions", suite.get("random_actions", {}), RANDOM_KEYS, problems)
     tasks = suite.get("tasks", [])
@@ -208,7 +219,7 @@ def _config_text(entry: dict, suite_path: str) -> str | None:
     """The task's training config: the file named by the suite's `config`, else the task's
     shipped one (`deltahands.tasks`); looked up in the package's configs, beside the suite,
     in training/configs or as a path."""
-    from . import tasks
+    from .. import tasks
 
     name = entry.get("config") or (tasks.get(entry["task"]).train_config if entry["task"] in tasks.names() else None)
     if name is None:
@@ -230,10 +241,13 @@ def _unavailable(entry: dict, suite_path: str) -> str | None:
 
     import deltahands  # noqa: F401  (registers the DeltaHands ids)
 
-    from . import tasks
+    from .. import tasks
 
     if entry["task"] not in tasks.names():
-        return f"task {entry['task']!r} is not registered in this install (deltahands.tasks has {', '.join(tasks.names())})"
+        return (
+            f"task {entry['task']!r} is not registered in this install (deltahands.tasks has "
+            f"{', '.join(tasks.names())})"
+        )
     env_id = entry["env_id"]
     if env_id not in gym.registry:
         return f"{env_id} is not registered in this install (its env is not built yet?)"
@@ -274,12 +288,22 @@ def plan(suite: dict, out: str, tasks=None, spaces=None) -> Plan:
     if tasks:
         unknown = [t for t in tasks if t not in names]
         if unknown:
-            raise ArgumentError(f"argument `tasks`: {', '.join(map(repr, unknown))} not in suite {suite['name']!r}; allowed: {', '.join(names)}")
+            raise ArgumentError(
+                f"argument `tasks`: {', '.join(map(repr, unknown))} not in suite {suite['name']!r}; allowed: "
+                f"{', '.join(names)}"
+            )
     if spaces:
-        rows = list(dict.fromkeys(space_name(s) for t in suite["tasks"] if not tasks or t["task"] in tasks for s in t["action_spaces"]))
+        rows = list(
+            dict.fromkeys(
+                space_name(s) for t in suite["tasks"] if not tasks or t["task"] in tasks for s in t["action_spaces"]
+            )
+        )
         unknown = [s for s in spaces if s not in rows]
         if unknown:
-            raise ArgumentError(f"argument `spaces`: {', '.join(map(repr, unknown))} not in suite {suite['name']!r}; allowed: {', '.join(rows)}")
+            raise ArgumentError(
+                f"argument `spaces`: {', '.join(map(repr, unknown))} not in suite {suite['name']!r}; allowed: "
+                f"{', '.join(rows)}"
+            )
     p = Plan(suite=suite, out=out)
     order = []
     for ti, entry in enumerate(suite["tasks"]):
@@ -301,7 +325,21 @@ def plan(suite: dict, out: str, tasks=None, spaces=None) -> Plan:
             for k, seed in enumerate(seeds):
                 cfg = run_config(entry, space, seed, suite["_path"])
                 d = os.path.join(out, "runs", entry["task"], slug(name), f"s{seed}")
-                order.append(((k, ti, si), Run(entry["task"], entry["name"], name, space.get("group", name), int(seed), cfg, d, rollout_steps(cfg))))
+                order.append(
+                    (
+                        (k, ti, si),
+                        Run(
+                            entry["task"],
+                            entry["name"],
+                            name,
+                            space.get("group", name),
+                            int(seed),
+                            cfg,
+                            d,
+                            rollout_steps(cfg),
+                        ),
+                    )
+                )
     # Seed by seed: a suite stopped half-way has every cell's first seeds.
     p.runs = [r for _, r in sorted(order, key=lambda x: x[0])]
     return p
@@ -336,8 +374,17 @@ def git_commit(path: str | None = None) -> dict:
 
 def _git_commit(here: str) -> dict:
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10, check=True).stdout.strip()
-        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here, capture_output=True, text=True, timeout=10, check=True).stdout
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout
         return {"commit": commit, "dirty": bool(status.strip())}
     except (OSError, subprocess.SubprocessError):
         return {"commit": "unknown", "dirty": None}
@@ -357,13 +404,19 @@ def versions() -> dict:
 
 
 def machine() -> dict:
-    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+    }
 
 
 def _action_dim(cfg: dict) -> int:
     import gymnasium as gym
 
-    v = gym.make_vec(cfg["env_id"], num_envs=1, vectorization_mode="vector_entry_point", num_threads=1, **cfg.get("env", {}))
+    v = gym.make_vec(
+        cfg["env_id"], num_envs=1, vectorization_mode="vector_entry_point", num_threads=1, **cfg.get("env", {})
+    )
     n = int(v.single_action_space.shape[0])
     v.close()
     return n
@@ -373,11 +426,9 @@ def _action_dim(cfg: dict) -> int:
 # The training-free measure: random action sequences that reach a useful contact state
 
 
-class UsefulStateUnavailable(Exception):
-    """The env does not (yet) expose what its useful-state test reads."""
-
-
-def random_action_measure(env_id: str, env_kwargs: dict, samples: int = 256, sequence: int = 2, hold_steps: int = 30, seed: int = 0) -> dict:
+def random_action_measure(
+    env_id: str, env_kwargs: dict, samples: int = 256, sequence: int = 2, hold_steps: int = 30, seed: int = 0
+) -> dict:
     """Training-free: the fraction of `samples` random action sequences (`sequence` actions
     drawn uniformly in the action box, absolute targets, each held for `hold_steps` env
     steps, from the task's start state) that end in the task's useful contact state
@@ -385,7 +436,7 @@ def random_action_measure(env_id: str, env_kwargs: dict, samples: int = 256, seq
     Returns counts, the fraction with a 95% Wilson interval, and the state's description."""
     import gymnasium as gym
 
-    from . import tasks
+    from .. import tasks
 
     entry = tasks.get(env_id)
     if entry.useful_state is None:
@@ -537,24 +588,20 @@ def _measured(path: str, ra: dict, cfg: dict) -> bool:
     return same and all(old.get(k) == v for k, v in ra.items())
 
 
-def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, random_actions: bool = True, log=print, spaces=None) -> dict:
+def run_suite(
+    suite_path: str, out: str, tasks=None, progress: bool = True, random_actions: bool = True, log=print, spaces=None
+) -> dict:
     """Run every unfinished run of the suite into `out` (see the module docstring), only
     those of `tasks` and `spaces` (action-space row names) when given: two processes given
     disjoint `spaces` and separate `out` directories share a machine or split a suite. Returns
     `trained` and `skipped` (finished before) run keys, `failed` (key -> error), the
     `skipped_tasks` (task -> reason) and `random_actions` (cells measured)."""
     import torch
-    from tqdm import tqdm
 
     torch.set_num_threads(1)
     suite = load_suite(suite_path)
     p = plan(suite, out, tasks, spaces)
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, ".gitignore"), "w") as f:
-        f.write(GITIGNORE)
-    saved = {k: v for k, v in suite.items() if not k.startswith("_")}
-    with open(os.path.join(out, "suite.yaml"), "w") as f:
-        yaml.safe_dump(saved, f, sort_keys=False)
+    _write_suite(suite, out)
     for task, why in p.skipped.items():
         log(f"deltahands benchmark: skipping task {task!r}: {why}")
 
@@ -562,7 +609,10 @@ def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, rand
     done = [r for r in p.runs if finished(r.run_dir)]
     for r in done:
         if _same_config(r) is False:
-            raise ConfigError(f"{r.run_dir}: a finished run with another config than suite {suite['name']!r} plans; use another --out or delete that run")
+            raise ConfigError(
+                f"{r.run_dir}: a finished run with another config than suite {suite['name']!r} plans; use "
+                "another --out or delete that run"
+            )
     todo = [r for r in p.runs if not finished(r.run_dir)]
 
     status = {
@@ -576,28 +626,83 @@ def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, rand
         "git": git_commit(),
     }
     _write_json(os.path.join(out, "status.json"), status)
-
-    measured = []
-    if random_actions:
-        for entry, space, cfg in p.cells:
-            d = os.path.join(out, "random_actions", entry["task"])
-            path = os.path.join(d, f"{slug(space_name(space))}.json")
-            ra = dict(RANDOM_DEFAULTS, **(suite.get("random_actions") or {}), **(entry.get("random_actions") or {}))
-            if _measured(path, ra, cfg):
-                continue
-            res = random_action_measure(cfg["env_id"], cfg.get("env", {}), **ra)
-            res.update(task=entry["task"], task_name=entry["name"], action_space=space_name(space), group=space.get("group", space_name(space)), env_id=cfg["env_id"], hand=cfg["env"]["hand"], control=cfg["env"]["control"])
-            os.makedirs(d, exist_ok=True)
-            _write_json(path, res)
-            measured.append(f"{entry['task']}/{space_name(space)}")
-            if res.get("available"):
-                log(f"random actions, {entry['name']} {space_name(space)}: {res['useful']} of {res['samples']} sequences reach: {res['state']}")
-            else:
-                log(f"random actions, {entry['name']} {space_name(space)}: not available: {res['reason']}")
-
+    measured = _measure_random_actions(p, suite, out, log) if random_actions else []
     log(f"suite {suite['name']!r}: {len(p.runs)} runs, {len(done)} finished before, {len(todo)} to run into {out}")
-    total = sum(r.steps for r in p.runs)
-    bar = tqdm(total=total, initial=sum(r.steps for r in done), unit="step", unit_scale=True, dynamic_ncols=True, disable=not progress, desc=f"{suite['name']}", mininterval=0.5 if sys.stderr.isatty() else 30.0)
+    trained, failed = _train_runs(p, suite, done, todo, progress)
+    status.update(
+        finished=datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+        trained=trained,
+        failed=failed,
+        complete=not failed and all(finished(r.run_dir) for r in p.runs),
+    )
+    _write_json(os.path.join(out, "status.json"), status)
+    return {
+        "trained": trained,
+        "skipped": [r.key for r in done],
+        "failed": failed,
+        "skipped_tasks": p.skipped,
+        "random_actions": measured,
+        "runs": [r.key for r in p.runs],
+    }
+
+
+def _write_suite(suite: dict, out: str) -> None:
+    """The results directory with its .gitignore and the suite as it was run."""
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, ".gitignore"), "w") as f:
+        f.write(GITIGNORE)
+    saved = {k: v for k, v in suite.items() if not k.startswith("_")}
+    with open(os.path.join(out, "suite.yaml"), "w") as f:
+        yaml.safe_dump(saved, f, sort_keys=False)
+
+
+def _measure_random_actions(p, suite: dict, out: str, log) -> list[str]:
+    """The training-free measure of every cell not measured yet with these settings."""
+    measured = []
+    for entry, space, cfg in p.cells:
+        d = os.path.join(out, "random_actions", entry["task"])
+        path = os.path.join(d, f"{slug(space_name(space))}.json")
+        ra = dict(RANDOM_DEFAULTS, **(suite.get("random_actions") or {}), **(entry.get("random_actions") or {}))
+        if _measured(path, ra, cfg):
+            continue
+        res = random_action_measure(cfg["env_id"], cfg.get("env", {}), **ra)
+        res.update(
+            task=entry["task"],
+            task_name=entry["name"],
+            action_space=space_name(space),
+            group=space.get("group", space_name(space)),
+            env_id=cfg["env_id"],
+            hand=cfg["env"]["hand"],
+            control=cfg["env"]["control"],
+        )
+        os.makedirs(d, exist_ok=True)
+        _write_json(path, res)
+        measured.append(f"{entry['task']}/{space_name(space)}")
+        if res.get("available"):
+            log(
+                f"random actions, {entry['name']} {space_name(space)}: {res['useful']} of {res['samples']} "
+                f"sequences reach: {res['state']}"
+            )
+        else:
+            log(f"random actions, {entry['name']} {space_name(space)}: not available: {res['reason']}")
+    return measured
+
+
+def _train_runs(p, suite: dict, done: list, todo: list, progress: bool) -> tuple[list, dict]:
+    """Train the unfinished runs in order under one progress bar; a failing run is written
+    down (its error.txt) and the suite goes on."""
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=sum(r.steps for r in p.runs),
+        initial=sum(r.steps for r in done),
+        unit="step",
+        unit_scale=True,
+        dynamic_ncols=True,
+        disable=not progress,
+        desc=f"{suite['name']}",
+        mininterval=0.5 if sys.stderr.isatty() else 30.0,
+    )
     trained, failed = [], {}
     try:
         for i, r in enumerate(todo):
@@ -614,9 +719,10 @@ def run_suite(suite_path: str, out: str, tasks=None, progress: bool = True, rand
                 continue
             bar.update(start + r.steps - bar.n)
             trained.append(r.key)
-            bar.write(f"{r.label} {r.space} s{r.seed}: success {100 * s['success_rate']:.0f}% on {s['eval_episodes']} held-out episodes, {_duration(s['wall_time_s'])}, {s['env_steps_per_s']:.0f} env steps/s")
+            bar.write(
+                f"{r.label} {r.space} s{r.seed}: success {100 * s['success_rate']:.0f}% on {s['eval_episodes']} "
+                f"held-out episodes, {_duration(s['wall_time_s'])}, {s['env_steps_per_s']:.0f} env steps/s"
+            )
     finally:
         bar.close()
-    status.update(finished=datetime.datetime.now().astimezone().isoformat(timespec="seconds"), trained=trained, failed=failed, complete=not failed and all(finished(r.run_dir) for r in p.runs))
-    _write_json(os.path.join(out, "status.json"), status)
-    return {"trained": trained, "skipped": [r.key for r in done], "failed": failed, "skipped_tasks": p.skipped, "random_actions": measured, "runs": [r.key for r in p.runs]}
+    return trained, failed

@@ -38,20 +38,23 @@ import os
 import numpy as np
 import yaml
 
-from .errors import ArgumentError
+from ..errors import ArgumentError
 
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
 
+
 def _curve(key):
     """The registered task whose curve metric (the third column of eval.csv) is `key`:
     (short name, scale, unit, decimals)."""
-    from . import tasks
+    from .. import tasks
 
     for e in tasks.entries():
         if e.curve.key == key:
             return e.curve.name, e.curve.scale, e.curve.unit, e.curve.digits
     return key or "metric", 1.0, "", None
+
+
 GROUP_COLOURS = {"paper-12": "tab:blue", "paper-9": "tab:orange", "paper-5": "tab:green", "synergy": "tab:red"}
 
 
@@ -112,10 +115,15 @@ def aids_text(cfg: dict) -> str:
         on.append(f"BC on {d['episodes']} scripted demos (DART noise {d['noise']}, {a['bc']['epochs']} epochs)")
     if a["bc_during"]["enabled"]:
         b = a["bc_during"]
-        on.append(f"a BC term during PPO (coefficient {b['coef']}, annealed to 0 at {b['anneal_timesteps']:,} env steps)")
+        on.append(
+            f"a BC term during PPO (coefficient {b['coef']}, annealed to 0 at {b['anneal_timesteps']:,} env steps)"
+        )
     if a["curriculum"]["enabled"]:
         c = a["curriculum"]
-        on.append(f"{100 * c['fraction']:.0f}% of episodes started from demo states (annealed to 0 at {c['anneal_timesteps']:,})")
+        on.append(
+            f"{100 * c['fraction']:.0f}% of episodes started from demo states (annealed to 0 at "
+            f"{c['anneal_timesteps']:,})"
+        )
     return "; ".join(on) if on else "none"
 
 
@@ -181,7 +189,9 @@ def mean_ci(values, resamples: int = RESAMPLES) -> tuple[float, float, float]:
     m = float(x.mean())
     if len(x) < 2 or np.all(x == x[0]):
         return m, m, m
-    r = _bootstrap((x,), np.mean, n_resamples=resamples, confidence_level=CONFIDENCE, method="percentile", vectorized=True)
+    r = _bootstrap(
+        (x,), np.mean, n_resamples=resamples, confidence_level=CONFIDENCE, method="percentile", vectorized=True
+    )
     return m, float(r.confidence_interval.low), float(r.confidence_interval.high)
 
 
@@ -202,22 +212,32 @@ def stratified_mean_ci(strata, resamples: int = RESAMPLES) -> tuple[float, float
     def stat(*samples, axis=-1):
         return (sum(np.mean(s, axis=axis) for s in samples) + fixed) / n
 
-    r = _bootstrap(tuple(varying), stat, n_resamples=resamples, confidence_level=CONFIDENCE, method="percentile", vectorized=True)
+    r = _bootstrap(
+        tuple(varying), stat, n_resamples=resamples, confidence_level=CONFIDENCE, method="percentile", vectorized=True
+    )
     return m, float(r.confidence_interval.low), float(r.confidence_interval.high)
 
 
 def curve_band(ts, ys, resamples: int = 2000):
     """On the union of the runs' evaluation steps: (steps, mean, low, high) of the runs'
     curves (each linear between its points)."""
-    grid = np.unique(np.concatenate([_merge(t, y)[0] for t, y in zip(ts, ys)]))
-    Y = np.array([np.interp(grid, *_merge(t, y)) for t, y in zip(ts, ys)])
+    grid = np.unique(np.concatenate([_merge(t, y)[0] for t, y in zip(ts, ys, strict=False)]))
+    Y = np.array([np.interp(grid, *_merge(t, y)) for t, y in zip(ts, ys, strict=False)])
     mean = Y.mean(axis=0)
     if len(Y) < 2:
         return grid, mean, mean, mean
     lo, hi = mean.copy(), mean.copy()
     vary = np.ptp(Y, axis=0) > 0
     if vary.any():
-        r = _bootstrap((Y[:, vary],), np.mean, n_resamples=resamples, confidence_level=CONFIDENCE, method="percentile", axis=0, vectorized=True)
+        r = _bootstrap(
+            (Y[:, vary],),
+            np.mean,
+            n_resamples=resamples,
+            confidence_level=CONFIDENCE,
+            method="percentile",
+            axis=0,
+            vectorized=True,
+        )
         lo[vary], hi[vary] = r.confidence_interval.low, r.confidence_interval.high
     return grid, mean, lo, hi
 
@@ -239,7 +259,9 @@ def collect(results_dir: str) -> dict:
 
     path = os.path.join(results_dir, "suite.yaml")
     if not os.path.isfile(path):
-        raise ArgumentError(f"argument `results_dir`: {results_dir!r} holds no suite.yaml (not a `deltahands benchmark` output)")
+        raise ArgumentError(
+            f"argument `results_dir`: {results_dir!r} holds no suite.yaml (not a `deltahands benchmark` output)"
+        )
     with open(path) as f:
         suite = yaml.safe_load(f)
     status = {}
@@ -260,7 +282,17 @@ def collect(results_dir: str) -> dict:
             if os.path.isfile(rp):
                 with open(rp) as f:
                     ra = json.load(f)
-            cell = {"task": entry["task"], "task_name": entry["name"], "space": name, "group": space.get("group", name), "hand": space["hand"], "control": space.get("control", "actuators"), "budget": int(entry["timesteps"]), "runs": runs, "random": ra}
+            cell = {
+                "task": entry["task"],
+                "task_name": entry["name"],
+                "space": name,
+                "group": space.get("group", name),
+                "hand": space["hand"],
+                "control": space.get("control", "actuators"),
+                "budget": int(entry["timesteps"]),
+                "runs": runs,
+                "random": ra,
+            }
             if runs:
                 cells.append(cell)
             else:
@@ -339,62 +371,151 @@ def markdown(data: dict, stats: list[dict]) -> str:
     lines = [f"# Benchmark `{suite['name']}`: synergy action spaces", ""]
     if suite.get("description"):
         lines += [suite["description"], ""]
+    lines += _cells_table(data, stats)
+    lines += _aggregate_section(data)
+    lines += _how_to_read()
+    lines += _budgets_and_code(data, suite)
+    lines += _provenance(data, status)
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _cells_table(data: dict, stats: list[dict]) -> list[str]:
+    """The table of cells: one row per task and action space."""
+    lines: list[str] = []
     lines += [
-        "| task | action space | hand, control | action dims | seeds | final success | success AUC | env steps to 50% success | final task metric | wall time | env steps/s | random actions reaching a useful contact state |",
+        "| task | action space | hand, control | action dims | seeds | final success | success AUC | env steps "
+        "to 50% success | final task metric | wall time | env steps/s | random actions reaching a useful "
+        "contact state |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for cell, st in zip(data["cells"], stats):
+    for cell, st in zip(data["cells"], stats, strict=False):
         name, unit, mfmt = _metric_fmt(st["curve_key"])
         s50 = _ci(st["steps_to_50"], _steps)
         if st["reached_50"] < st["seeds"]:
-            s50 = ("≥ " if st["reached_50"] else "not reached: > ") + s50 + f" ({st['reached_50']}/{st['seeds']} reached)"
+            s50 = (
+                ("≥ " if st["reached_50"] else "not reached: > ") + s50 + f" ({st['reached_50']}/{st['seeds']} reached)"
+            )
         rf = st["random_fraction"]
-        rtext = "n/a" if st["random_counts"] is None else f"{_ci(rf, lambda v: f'{100 * v:.1f}%')} ({st['random_counts'][0]} of {st['random_counts'][1]})"
-        lines.append(
-            f"| {cell['task_name']} | {cell['space']} | {cell['hand']}, {cell['control']} | {st['action_dim'] if st['action_dim'] is not None else 'n/a'} | {st['seeds']} "
-            f"| {_ci(st['final_success'], _pct)} | {_ci(st['success_auc'], lambda v: f'{v:.2f}')} | {s50} "
-            f"| {name} {_ci(st['final_metric'], mfmt)} {unit} | {_ci(st['wall_time_s'], _wall)} | {_ci(st['env_steps_per_s'], lambda v: f'{v:,.0f}')} | {rtext} |"
+        rtext = (
+            "n/a"
+            if st["random_counts"] is None
+            else f"{_ci(rf, lambda v: f'{100 * v:.1f}%')} ({st['random_counts'][0]} of {st['random_counts'][1]})"
         )
+        lines.append(
+            f"| {cell['task_name']} | {cell['space']} | {cell['hand']}, {cell['control']} | "
+            f"{st['action_dim'] if st['action_dim'] is not None else 'n/a'} | {st['seeds']} "
+            f"| {_ci(st['final_success'], _pct)} | {_ci(st['success_auc'], lambda v: f'{v:.2f}')} | {s50} "
+            f"| {name} {_ci(st['final_metric'], mfmt)} {unit} | {_ci(st['wall_time_s'], _wall)} | "
+            f"{_ci(st['env_steps_per_s'], lambda v: f'{v:,.0f}')} | {rtext} |"
+        )
+    return lines
+
+
+def _aggregate_section(data: dict) -> list[str]:
+    """The aggregate over the tasks that share every action space, and the figures."""
+    lines: list[str] = []
     agg = aggregate(data)
     if agg:
-        lines += ["", f"Aggregated over the tasks that have every one of these action spaces ({', '.join(agg['tasks'])}): the mean over tasks of the per-task means, with the stratified bootstrap interval (seeds resampled within each task).", ""]
-        lines += ["| action space | final success | success AUC | random actions reaching a useful state (mean over tasks) |", "|---|---|---|---|"]
+        lines += [
+            "",
+            f"Aggregated over the tasks that have every one of these action spaces ({', '.join(agg['tasks'])}): "
+            "the mean over tasks of the per-task means, with the stratified bootstrap interval (seeds resampled "
+            "within each task).",
+            "",
+        ]
+        lines += [
+            "| action space | final success | success AUC | random actions reaching a useful state (mean over tasks) |",
+            "|---|---|---|---|",
+        ]
         for g, v in agg["groups"].items():
             rf = v["random_fraction"]
-            lines.append(f"| {g} | {_ci(v['final_success'], _pct)} | {_ci(v['success_auc'], lambda x: f'{x:.2f}')} | {'n/a' if not np.isfinite(rf) else f'{100 * rf:.1f}%'} |")
+            lines.append(
+                f"| {g} | {_ci(v['final_success'], _pct)} | {_ci(v['success_auc'], lambda x: f'{x:.2f}')} | "
+                f"{'n/a' if not np.isfinite(rf) else f'{100 * rf:.1f}%'} |"
+            )
     lines += ["", "![learning curves and aggregates](aggregates.png)", ""]
     for task in dict.fromkeys(c["task_name"] for c in data["cells"]):
         lines.append(f"![{task} learning curves](curves_{task}.png)")
+    return lines
+
+
+def _how_to_read() -> list[str]:
+    """What each column means."""
+    lines: list[str] = []
     lines += ["", "## How to read it", ""]
     lines += [
-        "Each row is a cell: one task and one action space, trained with PPO and the task's one shipped config from several seeds. Numbers are means over the seeds with 95% percentile-bootstrap intervals across seeds (`scipy.stats.bootstrap`, 10,000 resamples) in brackets.",
+        "Each row is a cell: one task and one action space, trained with PPO and the task's one shipped config "
+        "from several seeds. Numbers are means over the seeds with 95% percentile-bootstrap intervals across "
+        "seeds (`scipy.stats.bootstrap`, 10,000 resamples) in brackets.",
         "",
-        "- **final success**: the deterministic policy's success rate on the last evaluation (held-out episodes, `eval.episodes_final` of them).",
-        "- **success AUC**: the area under the success curve divided by the run's env steps, the mean success rate over training (0 to 1): how early and how well it learns.",
-        "- **env steps to 50% success**: where the success curve first reaches 50% (linear between evaluations); a run that never does counts its whole budget, so a mean with unreached runs is a lower bound (marked ≥).",
-        "- **final task metric**: the task's own measure at the last evaluation (cube: final pose error, position plus 0.05 m/rad of yaw; cap: turns opened; cloth: normalised performance).",
+        "- **final success**: the deterministic policy's success rate on the last evaluation (held-out "
+        "episodes, `eval.episodes_final` of them).",
+        "- **success AUC**: the area under the success curve divided by the run's env steps, the mean success "
+        "rate over training (0 to 1): how early and how well it learns.",
+        "- **env steps to 50% success**: where the success curve first reaches 50% (linear between "
+        "evaluations); a run that never does counts its whole budget, so a mean with unreached runs is a lower "
+        "bound (marked ≥).",
+        "- **final task metric**: the task's own measure at the last evaluation (cube: final pose error, "
+        "position plus 0.05 m/rad of yaw; cap: turns opened; cloth: normalised performance).",
         "- **wall time, env steps/s**: of the training run including its evaluations, on the machine below.",
-        "- **random actions reaching a useful contact state** (training-free, in the spirit of the paper's random grasp search): of N sequences of uniformly random absolute actions, each held for a while, from the task's start state, the fraction that ends in the task's useful state; Wilson 95% interval.",
+        "- **random actions reaching a useful contact state** (training-free, in the spirit of the paper's "
+        "random grasp search): of N sequences of uniformly random absolute actions, each held for a while, from "
+        "the task's start state, the fraction that ends in the task's useful state; Wilson 95% interval.",
         "",
     ]
+    return lines
+
+
+def _budgets_and_code(data: dict, suite: dict) -> list[str]:
+    """Each task's useful state and budget, each cell's aids and commits."""
+    lines: list[str] = []
     lines += ["Useful contact states and budgets:", ""]
     for entry in suite["tasks"]:
         c = next((c for c in data["cells"] if c["task"] == entry["task"]), None)
         ra = (c or {}).get("random") or {}
         state = ra.get("state") or ra.get("reason") or "not measured"
-        detail = f" ({ra['samples']} sequences of {ra['sequence']} actions, each held {ra['hold_steps']} env steps)" if ra.get("available") else ""
-        lines.append(f"- {entry['name']}: {entry['timesteps']:,} env steps per run, seeds {entry.get('seeds', suite['seeds'])}; useful state: {state}{detail}.")
+        detail = (
+            f" ({ra['samples']} sequences of {ra['sequence']} actions, each held {ra['hold_steps']} env steps)"
+            if ra.get("available")
+            else ""
+        )
+        lines.append(
+            f"- {entry['name']}: {entry['timesteps']:,} env steps per run, seeds "
+            f"{entry.get('seeds', suite['seeds'])}; useful state: {state}{detail}."
+        )
     lines += ["", "Training aids and code of each cell (from each run's `config.yaml` and `meta.json`):", ""]
     for c in data["cells"]:
         if not c["runs"]:
             continue
         aids = sorted({r.get("aids", "none") for r in c["runs"]})
         seeds = sorted(r["meta"].get("seed") for r in c["runs"] if r["meta"].get("seed") is not None)
-        cm = sorted({((r["meta"].get("git") or {}).get("commit") or "unknown")[:7] + ("+" if (r["meta"].get("git") or {}).get("dirty") else "") for r in c["runs"]})
-        lines.append(f"- {c['task_name']}, {c['space']}: seeds {seeds}; aids: {' / '.join(aids)}; commit {', '.join(f'`{x}`' for x in cm)} (`+`: uncommitted changes).")
+        cm = sorted(
+            {
+                ((r["meta"].get("git") or {}).get("commit") or "unknown")[:7]
+                + ("+" if (r["meta"].get("git") or {}).get("dirty") else "")
+                for r in c["runs"]
+            }
+        )
+        lines.append(
+            f"- {c['task_name']}, {c['space']}: seeds {seeds}; aids: {' / '.join(aids)}; commit "
+            f"{', '.join(f'`{x}`' for x in cm)} (`+`: uncommitted changes)."
+        )
+    return lines
+
+
+def _provenance(data: dict, status: dict) -> list[str]:
+    """Runs, commits, versions and machines behind the table."""
+    lines: list[str] = []
     lines += ["", "## Provenance", ""]
     runs = [r for c in data["cells"] for r in c["runs"]]
-    commits = sorted({(r["meta"].get("git") or {}).get("commit", "unknown") + (" (uncommitted changes)" if (r["meta"].get("git") or {}).get("dirty") else "") for r in runs})
+    commits = sorted(
+        {
+            (r["meta"].get("git") or {}).get("commit", "unknown")
+            + (" (uncommitted changes)" if (r["meta"].get("git") or {}).get("dirty") else "")
+            for r in runs
+        }
+    )
     vers = {}
     for r in runs:
         for k, v in (r["meta"].get("versions") or {}).items():
@@ -403,7 +524,9 @@ def markdown(data: dict, stats: list[dict]) -> str:
     total = sum(r["wall_time_s"] for r in runs)
     lines.append(f"- {len(runs)} finished runs, {total / 3600:.2f} h of training wall time in all.")
     lines.append(f"- git commit: {', '.join(f'`{c}`' for c in commits)}.")
-    lines.append("- versions: " + ", ".join(f"{k} {'/'.join(sorted(str(x) for x in v))}" for k, v in vers.items()) + ".")
+    lines.append(
+        "- versions: " + ", ".join(f"{k} {'/'.join(sorted(str(x) for x in v))}" for k, v in vers.items()) + "."
+    )
     for m in mach:
         d = json.loads(m)
         lines.append(f"- machine: {d.get('platform')}, {d.get('cpus')} CPUs.")
@@ -414,9 +537,12 @@ def markdown(data: dict, stats: list[dict]) -> str:
         for k, why in status["failed"].items():
             lines.append(f"- run `{k}` failed: {why}.")
     if data["missing"]:
-        lines.append("- cells with no finished run yet: " + ", ".join(f"{c['task_name']} {c['space']}" for c in data["missing"]) + ".")
-    lines.append("")
-    return "\n".join(lines)
+        lines.append(
+            "- cells with no finished run yet: "
+            + ", ".join(f"{c['task_name']} {c['space']}" for c in data["missing"])
+            + "."
+        )
+    return lines
 
 
 def aggregate(data: dict) -> dict | None:
@@ -477,10 +603,17 @@ def plot_curves(data: dict, out: str) -> list[str]:
             axes[0].plot(g * xs, m, "-o", ms=3, color=col, label=label)
             axes[0].fill_between(g * xs, lo, hi, color=col, alpha=0.2, lw=0)
             if key:
-                g, m, lo, hi = curve_band([r["curve_t"] for r in c["runs"]], [scale * r["curve_metric"] for r in c["runs"]])
+                g, m, lo, hi = curve_band(
+                    [r["curve_t"] for r in c["runs"]], [scale * r["curve_metric"] for r in c["runs"]]
+                )
                 axes[1].plot(g * xs, m, "-o", ms=3, color=col, label=label)
                 axes[1].fill_between(g * xs, lo, hi, color=col, alpha=0.2, lw=0)
-        axes[0].set(xlabel=f"env steps ({xunit})", ylabel="success rate (deterministic policy)", ylim=(-0.02, 1.02), title=f"{task}: success")
+        axes[0].set(
+            xlabel=f"env steps ({xunit})",
+            ylabel="success rate (deterministic policy)",
+            ylim=(-0.02, 1.02),
+            title=f"{task}: success",
+        )
         axes[1].set(xlabel=f"env steps ({xunit})", ylabel=f"{name} ({unit})", title=f"{task}: {name} at episode end")
         axes[0].legend(fontsize=8, loc="best")
         for ax in axes:
@@ -517,7 +650,7 @@ def plot_aggregates(data: dict, stats: list[dict], out: str) -> str:
             c, st = data["cells"][i], stats[i]
             x = ti - 0.4 + width * (j + 0.5)
             col = _colour(c, j)
-            for ax, (k, _, scale) in zip(axes, panels):
+            for ax, (k, _, scale) in zip(axes, panels, strict=False):
                 m, lo, hi = (scale * v for v in st[k])
                 if not np.isfinite(m):
                     continue
@@ -525,14 +658,17 @@ def plot_aggregates(data: dict, stats: list[dict], out: str) -> str:
                 if k == "steps_to_50" and st["reached_50"] < st["seeds"]:
                     ax.text(x, m, f"{st['reached_50']}/{st['seeds']}", ha="center", va="bottom", fontsize=7)
                 legend.setdefault(c["group"], h)
-    for ax, (k, title, _) in zip(axes, panels):
+    for ax, (k, title, _) in zip(axes, panels, strict=False):
         ax.set_xticks(range(len(tasks)), tasks, fontsize=8)
         ax.set_title(title, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
         if k in ("final_success", "success_auc"):
             ax.set_ylim(0, 1.05)
     axes[0].legend(list(legend.values()), list(legend), fontsize=8, loc="best")
-    fig.suptitle(f"suite {data['suite']['name']}: means with 95% intervals (bootstrap across seeds; Wilson for random actions)", fontsize=10)
+    fig.suptitle(
+        f"suite {data['suite']['name']}: means with 95% intervals (bootstrap across seeds; Wilson for random actions)",
+        fontsize=10,
+    )
     fig.tight_layout()
     p = os.path.join(out, "aggregates.png")
     fig.savefig(p, dpi=100)
@@ -544,7 +680,15 @@ def plot_aggregates(data: dict, stats: list[dict], out: str) -> str:
 # Writing
 
 
-CELL_FIELDS = ["final_success", "success_auc", "steps_to_50", "final_metric", "wall_time_s", "env_steps_per_s", "random_fraction"]
+CELL_FIELDS = [
+    "final_success",
+    "success_auc",
+    "steps_to_50",
+    "final_metric",
+    "wall_time_s",
+    "env_steps_per_s",
+    "random_fraction",
+]
 
 
 def write_report(results_dir: str, out: str | None = None) -> dict:
@@ -561,15 +705,56 @@ def write_report(results_dir: str, out: str | None = None) -> dict:
         f.write(md)
     with open(os.path.join(out, "cells.csv"), "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["task", "action_space", "hand", "control", "action_dim", "seeds", "reached_50", "curve_metric"] + [f"{k}_{p}" for k in CELL_FIELDS for p in ("mean", "low", "high")])
-        for c, st in zip(data["cells"], stats):
-            w.writerow([c["task_name"], c["space"], c["hand"], c["control"], st["action_dim"], st["seeds"], st["reached_50"], st["curve_key"]] + [v for k in CELL_FIELDS for v in st[k]])
+        w.writerow(
+            ["task", "action_space", "hand", "control", "action_dim", "seeds", "reached_50", "curve_metric"]
+            + [f"{k}_{p}" for k in CELL_FIELDS for p in ("mean", "low", "high")]
+        )
+        for c, st in zip(data["cells"], stats, strict=False):
+            w.writerow(
+                [
+                    c["task_name"],
+                    c["space"],
+                    c["hand"],
+                    c["control"],
+                    st["action_dim"],
+                    st["seeds"],
+                    st["reached_50"],
+                    st["curve_key"],
+                ]
+                + [v for k in CELL_FIELDS for v in st[k]]
+            )
     with open(os.path.join(out, "runs.csv"), "w", newline="") as f:
         w = csv.writer(f)
-        keys = ["final_success", "success_auc", "steps_to_50", "reached_50", "final_metric", "wall_time_s", "env_steps_per_s", "timesteps"]
+        keys = [
+            "final_success",
+            "success_auc",
+            "steps_to_50",
+            "reached_50",
+            "final_metric",
+            "wall_time_s",
+            "env_steps_per_s",
+            "timesteps",
+        ]
         w.writerow(["task", "action_space", "seed", "commit"] + keys)
         for c in data["cells"]:
             for r in c["runs"]:
-                w.writerow([c["task_name"], c["space"], r["meta"].get("seed", os.path.basename(r["run_dir"])[1:]), (r["meta"].get("git") or {}).get("commit")] + [r[k] for k in keys])
+                w.writerow(
+                    [
+                        c["task_name"],
+                        c["space"],
+                        r["meta"].get("seed", os.path.basename(r["run_dir"])[1:]),
+                        (r["meta"].get("git") or {}).get("commit"),
+                    ]
+                    + [r[k] for k in keys]
+                )
     figs = plot_curves(data, out) + [plot_aggregates(data, stats, out)]
-    return {"report": os.path.join(out, "report.md"), "cells_csv": os.path.join(out, "cells.csv"), "runs_csv": os.path.join(out, "runs.csv"), "figures": figs, "markdown": md, "cells": [(c["task_name"], c["space"]) for c in data["cells"]], "stats": stats, "missing": [(c["task_name"], c["space"]) for c in data["missing"]]}
+    return {
+        "report": os.path.join(out, "report.md"),
+        "cells_csv": os.path.join(out, "cells.csv"),
+        "runs_csv": os.path.join(out, "runs.csv"),
+        "figures": figs,
+        "markdown": md,
+        "cells": [(c["task_name"], c["space"]) for c in data["cells"]],
+        "stats": stats,
+        "missing": [(c["task_name"], c["space"]) for c in data["missing"]],
+    }

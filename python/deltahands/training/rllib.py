@@ -35,14 +35,20 @@ import gymnasium as gym
 import numpy as np
 import yaml
 
-from . import tasks
-from .errors import ArgumentError, ConfigError, MissingExtraError
+from .. import tasks
+from ..errors import ArgumentError, ConfigError, MissingExtraError
+from .artifacts import plot_curve, write_summary
+from .config import setting
 
 try:
     import ray
     from ray.tune import register_env as _register_env
 except ImportError as exc:
-    raise MissingExtraError(f"deltahands.rllib needs Ray RLlib and torch, the [rllib] extra: pip install 'deltahands[rllib]' (docs/rllib.md); {exc}", name=exc.name) from None
+    raise MissingExtraError(
+        "deltahands.training.rllib needs Ray RLlib and torch, the [rllib] extra: pip install "
+        f"'deltahands[rllib]' (docs/rllib.md); {exc}",
+        name=exc.name,
+    ) from None
 
 #: The env runners' autoreset mode (a `gymnasium.vector.AutoresetMode` value).
 AUTORESET_MODE = "NextStep"
@@ -63,7 +69,17 @@ PPO_KEYS = {
 }
 #: The ``AlgorithmConfig`` methods that a config's ``rllib:`` section may call, with
 #: RLlib's own argument names (applied after the mapped settings).
-RLLIB_SECTIONS = ("environment", "env_runners", "training", "learners", "rl_module", "debugging", "reporting", "fault_tolerance", "resources")
+RLLIB_SECTIONS = (
+    "environment",
+    "env_runners",
+    "training",
+    "learners",
+    "rl_module",
+    "debugging",
+    "reporting",
+    "fault_tolerance",
+    "resources",
+)
 #: Where a checkpoint keeps the policy network and the observation filter.
 MODULE_PATH = os.path.join("learner_group", "learner", "rl_module", "default_policy")
 FILTER_PATH = os.path.join("env_runner", "env_to_module_connector", "MeanStdFilter")
@@ -83,8 +99,15 @@ def make_env(env_id: str, env_config=None):
         return gym.make(env_id, **kwargs)
     mode = kwargs.pop("autoreset_mode", AUTORESET_MODE)
     if str(getattr(mode, "value", mode)) != AUTORESET_MODE:
-        raise ArgumentError(f"argument `autoreset_mode`: RLlib's env runners need {AUTORESET_MODE!r} (next-step autoreset), got {mode!r}")
-    return RunnerSeeds(gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", autoreset_mode=AUTORESET_MODE, **kwargs))
+        raise ArgumentError(
+            f"argument `autoreset_mode`: RLlib's env runners need {AUTORESET_MODE!r} (next-step autoreset), got "
+            f"{mode!r}"
+        )
+    return RunnerSeeds(
+        gym.make_vec(
+            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", autoreset_mode=AUTORESET_MODE, **kwargs
+        )
+    )
 
 
 class RunnerSeeds(gym.vector.VectorWrapper):
@@ -113,7 +136,7 @@ def register_envs() -> list[str]:
     ids = []
     for entry in tasks.entries():
         # A partial of a module-level function pickles by reference: unpickling it in a
-        # worker imports deltahands.rllib, and with it the package.
+        # worker imports deltahands.training.rllib, and with it the package.
         _register_env(entry.id, functools.partial(make_env, entry.id))
         ids.append(entry.id)
     return ids
@@ -122,6 +145,38 @@ def register_envs() -> list[str]:
 def _envs_per_runner(cfg: dict, num_env_runners: int) -> int:
     """The config's ``num_envs`` split over the env runners (rounded up)."""
     return max(1, math.ceil(int(cfg["num_envs"]) / max(1, num_env_runners)))
+
+
+def _ppo_fields(cfg: dict):
+    """The config's `ppo` section split into what RLlib maps: the PPO keys, the policy
+    keyword arguments, the rollout fragment, the value clip and the hidden layers; a key
+    with no RLlib counterpart is a ConfigError."""
+    ppo = dict(cfg["ppo"])
+    policy = dict(ppo.pop("policy_kwargs", None) or {})
+    n_steps = int(ppo.pop("n_steps"))
+    vf_clip = ppo.pop("clip_range_vf", None)
+    unknown = sorted(set(ppo) - set(PPO_KEYS))
+    if unknown:
+        raise ConfigError(
+            f"config: ppo key(s) {', '.join(unknown)} have no RLlib counterpart here; allowed: "
+            f"{', '.join(sorted(PPO_KEYS) + ['n_steps', 'policy_kwargs', 'clip_range_vf'])}; set RLlib's own "
+            "arguments in the `rllib:` section"
+        )
+    bad = sorted(set(policy) - {"net_arch", "log_std_init"})
+    if bad:
+        raise ConfigError(
+            f"config: ppo.policy_kwargs key(s) {', '.join(bad)} have no RLlib counterpart here; allowed: "
+            "log_std_init, net_arch"
+        )
+    hidden = policy.get("net_arch", setting(cfg, "ppo.policy_kwargs.net_arch"))
+    if isinstance(hidden, dict):
+        if hidden.get("pi") != hidden.get("vf"):
+            raise ConfigError(
+                "config: ppo.policy_kwargs.net_arch: RLlib's default model has one hidden-layer list for the "
+                "policy and the value network; give a list"
+            )
+        hidden = hidden["pi"]
+    return ppo, policy, n_steps, vf_clip, hidden
 
 
 def rllib_settings(cfg: dict, num_env_runners: int = 0) -> dict:
@@ -135,30 +190,20 @@ def rllib_settings(cfg: dict, num_env_runners: int = 0) -> dict:
     building (as SB3's); no value clipping and no KL penalty (as SB3's PPO). Not mapped:
     ``normalize.reward`` (RLlib has no reward normaliser)."""
     if isinstance(num_env_runners, bool) or not isinstance(num_env_runners, int) or num_env_runners < 0:
-        raise ArgumentError(f"argument `num_env_runners`: expected an integer >= 0 (0: sample in the driver), got {num_env_runners!r}")
+        raise ArgumentError(
+            f"argument `num_env_runners`: expected an integer >= 0 (0: sample in the driver), got {num_env_runners!r}"
+        )
     for key in ("env_id", "num_envs", "seed", "ppo"):
         if key not in cfg:
             raise ConfigError(f"config: missing key `{key}` (see the shipped configs, deltahands/configs/)")
-    ppo = dict(cfg["ppo"])
-    policy = dict(ppo.pop("policy_kwargs", None) or {})
-    n_steps = int(ppo.pop("n_steps"))
-    vf_clip = ppo.pop("clip_range_vf", None)
-    unknown = sorted(set(ppo) - set(PPO_KEYS))
-    if unknown:
-        raise ConfigError(f"config: ppo key(s) {', '.join(unknown)} have no RLlib counterpart here; allowed: {', '.join(sorted(PPO_KEYS) + ['n_steps', 'policy_kwargs', 'clip_range_vf'])}; set RLlib's own arguments in the `rllib:` section")
-    bad = sorted(set(policy) - {"net_arch", "log_std_init"})
-    if bad:
-        raise ConfigError(f"config: ppo.policy_kwargs key(s) {', '.join(bad)} have no RLlib counterpart here; allowed: log_std_init, net_arch")
-    hidden = policy.get("net_arch", [64, 64])
-    if isinstance(hidden, dict):
-        if hidden.get("pi") != hidden.get("vf"):
-            raise ConfigError("config: ppo.policy_kwargs.net_arch: RLlib's default model has one hidden-layer list for the policy and the value network; give a list")
-        hidden = hidden["pi"]
+    ppo, policy, n_steps, vf_clip, hidden = _ppo_fields(cfg)
     per_runner = _envs_per_runner(cfg, num_env_runners)
-    nrm = cfg.get("normalize", {}) or {}
     batch = n_steps * per_runner * max(1, num_env_runners)
-    if int(ppo.get("batch_size", 128)) > batch:
-        raise ConfigError(f"config: ppo.batch_size ({ppo['batch_size']}) must be at most the train batch, ppo.n_steps x num_envs ({n_steps} x {per_runner * max(1, num_env_runners)} = {batch})")
+    if int(setting(cfg, "ppo.batch_size")) > batch:
+        raise ConfigError(
+            f"config: ppo.batch_size ({setting(cfg, 'ppo.batch_size')}) must be at most the train batch, "
+            f"ppo.n_steps x num_envs ({n_steps} x {per_runner * max(1, num_env_runners)} = {batch})"
+        )
     training = {PPO_KEYS[k]: v for k, v in ppo.items() if k in PPO_KEYS}
     training.update(
         train_batch_size_per_learner=batch,
@@ -168,7 +213,12 @@ def rllib_settings(cfg: dict, num_env_runners: int = 0) -> dict:
     out = {
         # The env clips finite actions to its box [-1, 1] itself, which is all that RLlib's
         # per-env unsquashing would do to them (at an eighth of the sampling time).
-        "environment": {"env": cfg["env_id"], "env_config": dict(cfg.get("env", {}) or {}), "normalize_actions": False, "clip_actions": False},
+        "environment": {
+            "env": cfg["env_id"],
+            "env_config": dict(cfg.get("env", {}) or {}),
+            "normalize_actions": False,
+            "clip_actions": False,
+        },
         "env_runners": {
             "num_env_runners": num_env_runners,
             "num_envs_per_env_runner": per_runner,
@@ -177,15 +227,27 @@ def rllib_settings(cfg: dict, num_env_runners: int = 0) -> dict:
             "num_cpus_per_env_runner": 1,
         },
         "training": training,
-        "rl_module": {"model_config": {"fcnet_hiddens": list(hidden), "fcnet_activation": "tanh", "vf_share_layers": False, "free_log_std": "log_std_init" in policy}},
+        "rl_module": {
+            "model_config": {
+                "fcnet_hiddens": list(hidden),
+                "fcnet_activation": "tanh",
+                "vf_share_layers": False,
+                "free_log_std": "log_std_init" in policy,
+            }
+        },
         "debugging": {"seed": int(cfg["seed"])},
         # Not RLlib arguments: what ppo_config builds as objects.
-        "observation_filter": {"clip_by_value": float(nrm.get("clip_obs", 10.0))} if nrm.get("obs", True) else None,
+        "observation_filter": {"clip_by_value": float(setting(cfg, "normalize.clip_obs"))}
+        if setting(cfg, "normalize.obs")
+        else None,
         "log_std_init": policy.get("log_std_init"),
     }
     extra = cfg.get("rllib", {}) or {}
     if not isinstance(extra, dict) or any(m not in RLLIB_SECTIONS or not isinstance(v, dict) for m, v in extra.items()):
-        raise ConfigError(f"config: `rllib:` maps PPOConfig methods to their arguments; allowed methods: {', '.join(RLLIB_SECTIONS)}; got {extra!r}")
+        raise ConfigError(
+            "config: `rllib:` maps PPOConfig methods to their arguments; allowed methods: "
+            f"{', '.join(RLLIB_SECTIONS)}; got {extra!r}"
+        )
     for method, kwargs in extra.items():
         if method == "rl_module" and "model_config" in kwargs:
             out["rl_module"]["model_config"].update(kwargs["model_config"])
@@ -237,7 +299,9 @@ def _set_log_std(value: float, *, algorithm, **kwargs) -> None:
                 module.pi.log_std.fill_(value)
 
     algorithm.learner_group.foreach_learner(fill)
-    algorithm.env_runner_group.sync_weights(from_worker_or_learner_group=algorithm.learner_group, inference_only=True, timeout_seconds=60.0)
+    algorithm.env_runner_group.sync_weights(
+        from_worker_or_learner_group=algorithm.learner_group, inference_only=True, timeout_seconds=60.0
+    )
 
 
 class Policy:
@@ -264,7 +328,7 @@ class Policy:
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
     @classmethod
-    def from_algorithm(cls, algo) -> "Policy":
+    def from_algorithm(cls, algo) -> Policy:
         """The current policy of a built algorithm (its learner's network, the merged
         filter statistics of its env runners)."""
         module = algo.get_module()
@@ -276,7 +340,7 @@ class Policy:
         return cls(module, connector._filters[None])
 
     @classmethod
-    def from_checkpoint(cls, path: str) -> "Policy":
+    def from_checkpoint(cls, path: str) -> Policy:
         """The policy of an RLlib algorithm checkpoint (``Algorithm.save_to_path``); needs
         no Ray cluster."""
         from ray.rllib.core.rl_module.rl_module import RLModule
@@ -329,7 +393,7 @@ def evaluate(policy, cfg: dict, episodes: int, seed: int) -> tuple[float, dict]:
 
 def _cpus(settings: dict) -> tuple[float, str]:
     """The CPUs the env runners and the remote learners of `settings` claim, and who."""
-    r, l = settings["env_runners"], settings.get("learners", {})
+    r, l = settings["env_runners"], settings.get("learners", {})  # noqa: E741
     runners = r["num_env_runners"] * r.get("num_cpus_per_env_runner", 1)
     learners = l.get("num_learners", 0)
     per_learner = l.get("num_cpus_per_learner", "auto")
@@ -370,7 +434,9 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="steps", dynamic_ncols=True)
 
 
-def train(cfg: dict, run_dir: str, address: str | None = None, num_env_runners: int = 0, progress_bar: bool = True) -> dict:
+def train(
+    cfg: dict, run_dir: str, address: str | None = None, num_env_runners: int = 0, progress_bar: bool = True
+) -> dict:
     """Train RLlib PPO as `cfg` (a task YAML) says, on the Ray cluster at `address` (None: a
     local one, shut down at the end; an already connected session is used as it is) with
     `num_env_runners` remote env runners (0: the driver samples), into `run_dir`. Writes what
@@ -403,10 +469,11 @@ def train(cfg: dict, run_dir: str, address: str | None = None, num_env_runners: 
 
 
 def _train_loop(algo, cfg, settings, run_dir, progress_bar) -> dict:
-    from .train import _plot, write_summary
-
     # The nodes the env runners run on (the driver's when it samples itself).
-    runner_nodes = algo.env_runner_group.foreach_env_runner(lambda w: ray.get_runtime_context().get_node_id(), local_env_runner=algo.env_runner_group.num_remote_env_runners() == 0)
+    runner_nodes = algo.env_runner_group.foreach_env_runner(
+        lambda w: ray.get_runtime_context().get_node_id(),
+        local_env_runner=algo.env_runner_group.num_remote_env_runners() == 0,
+    )
     ev = cfg["eval"]
     entry = tasks.get(cfg["env_id"])
     total = int(cfg["total_timesteps"])
@@ -415,7 +482,14 @@ def _train_loop(algo, cfg, settings, run_dir, progress_bar) -> dict:
 
     def evaluation(steps, episodes):
         s, m = evaluate(Policy.from_algorithm(algo), cfg, episodes, ev["seed"])
-        curve.append({"timesteps": int(steps), "success_rate": s, entry.curve.key: m[entry.curve.key], "wall_time": time.time() - t0})
+        curve.append(
+            {
+                "timesteps": int(steps),
+                "success_rate": s,
+                entry.curve.key: m[entry.curve.key],
+                "wall_time": time.time() - t0,
+            }
+        )
         return s, m
 
     bar = _progress(total, progress_bar)
@@ -425,19 +499,25 @@ def _train_loop(algo, cfg, settings, run_dir, progress_bar) -> dict:
         r = algo.train()
         er = r["env_runners"]
         new = int(r["num_env_steps_sampled_lifetime"])
-        rows.append({
-            "iteration": int(r["training_iteration"]),
-            "timesteps": new,
-            "episode_return_mean": er.get("episode_return_mean", float("nan")),
-            "episode_len_mean": er.get("episode_len_mean", float("nan")),
-            "iteration_s": float(r["time_this_iter_s"]),
-            "wall_time": time.time() - t0,
-        })
+        rows.append(
+            {
+                "iteration": int(r["training_iteration"]),
+                "timesteps": new,
+                "episode_return_mean": er.get("episode_return_mean", float("nan")),
+                "episode_len_mean": er.get("episode_len_mean", float("nan")),
+                "iteration_s": float(r["time_this_iter_s"]),
+                "wall_time": time.time() - t0,
+            }
+        )
         if bar is not None:
             bar.update(new - steps)
             bar.set_postfix(ret=f"{rows[-1]['episode_return_mean']:.2f}", len=f"{rows[-1]['episode_len_mean']:.1f}")
         elif progress_bar:
-            print(f"iteration {rows[-1]['iteration']}: {new} env steps, episode return {rows[-1]['episode_return_mean']:.2f}, length {rows[-1]['episode_len_mean']:.1f}", flush=True)
+            print(
+                f"iteration {rows[-1]['iteration']}: {new} env steps, episode return "
+                f"{rows[-1]['episode_return_mean']:.2f}, length {rows[-1]['episode_len_mean']:.1f}",
+                flush=True,
+            )
         steps = new
         if steps >= next_eval and steps < total:
             next_eval += int(ev["every_timesteps"])
@@ -451,7 +531,12 @@ def _train_loop(algo, cfg, settings, run_dir, progress_bar) -> dict:
     _write_csv(os.path.join(run_dir, "eval.csv"), curve)
     _write_csv(os.path.join(run_dir, "progress.csv"), rows)
     env = cfg.get("env", {}) or {}
-    _plot(curve, os.path.join(run_dir, "learning_curve.png"), f"{entry.env_name}, {env.get('hand')}, {env.get('control')}, RLlib", cfg["env_id"])
+    plot_curve(
+        curve,
+        os.path.join(run_dir, "learning_curve.png"),
+        f"{entry.env_name}, {env.get('hand')}, {env.get('control')}, RLlib",
+        cfg["env_id"],
+    )
     return write_summary(
         run_dir,
         cfg,
@@ -477,4 +562,17 @@ def _write_csv(path, rows):
 
 register_envs()
 
-__all__ = ["make_env", "RunnerSeeds", "register_envs", "rllib_settings", "ppo_config", "train", "Policy", "load_policy", "evaluate", "AUTORESET_MODE", "PPO_KEYS", "RLLIB_SECTIONS"]
+__all__ = [
+    "make_env",
+    "RunnerSeeds",
+    "register_envs",
+    "rllib_settings",
+    "ppo_config",
+    "train",
+    "Policy",
+    "load_policy",
+    "evaluate",
+    "AUTORESET_MODE",
+    "PPO_KEYS",
+    "RLLIB_SECTIONS",
+]

@@ -3,7 +3,7 @@
     python path/to/bench_probe.py --task cube --seconds 3
 
 It imports `deltahands` and `gymnasium` as installed and nothing of this file's package
-(no relative imports), so `python -m deltahands.throughput --baseline REV` runs this same
+(no relative imports), so `python -m deltahands.tools.throughput --baseline REV` runs this same
 file under another commit's build: both sides measure the same way even when that commit's
 own bench differs. Figures, env steps/s: 64 envs on all threads and on one thread with
 uniform random actions (absolute targets) and policy-like ones (delta mode, Gaussian with
@@ -32,7 +32,14 @@ def vector_rate(env_id: str, num_envs: int, threads: int, seconds: float, action
     import gymnasium as gym
 
     mode = "delta" if actions == "policy" else "absolute"
-    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", hand="paper-9", num_threads=threads, action_mode=mode)
+    env = gym.make_vec(
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        hand="paper-9",
+        num_threads=threads,
+        action_mode=mode,
+    )
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     shape = env.action_space.shape

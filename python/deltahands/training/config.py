@@ -14,7 +14,7 @@ The sections (``deltahands/configs/*.yaml`` are complete examples):
 - ``eval``: ``every_timesteps``, ``episodes_during``, ``episodes_final`` (>= 1), ``seed``;
 - ``checkpoint``: ``every_timesteps`` (>= 1, default 200000);
 - ``aids``: the training aids (``deltahands.aids.DEFAULTS`` lists their keys);
-- ``rllib``: extra RLlib ``PPOConfig`` sections (``deltahands.rllib``).
+- ``rllib``: extra RLlib ``PPOConfig`` sections (``deltahands.training.rllib``).
 """
 
 from __future__ import annotations
@@ -23,14 +23,44 @@ import numbers
 
 import yaml
 
-from . import tasks
-from .errors import ConfigError
+from .. import tasks
+from ..errors import ConfigError
 
-TOP = ("env_id", "env", "num_envs", "total_timesteps", "seed", "normalize", "ppo", "eval", "checkpoint", "aids", "rllib")
+TOP = (
+    "env_id",
+    "env",
+    "num_envs",
+    "total_timesteps",
+    "seed",
+    "normalize",
+    "ppo",
+    "eval",
+    "checkpoint",
+    "aids",
+    "rllib",
+)
 REQUIRED = ("env_id", "env", "num_envs", "total_timesteps", "seed", "ppo", "eval")
 NORMALIZE = ("obs", "reward", "clip_obs")
 EVAL = ("every_timesteps", "episodes_during", "episodes_final", "seed")
 CHECKPOINT = ("every_timesteps",)
+
+#: The one table of defaults of the optional training-config fields, read by both backends
+#: (SB3 and RLlib) through :func:`setting`; a shipped config may still set every one.
+DEFAULTS = {
+    "normalize": {"obs": True, "reward": True, "clip_obs": 10.0},
+    "checkpoint": {"every_timesteps": 200_000},
+    # SB3 PPO's own defaults, stated once so that the RLlib mapping uses the same.
+    "ppo": {"gamma": 0.99, "learning_rate": 3e-4, "batch_size": 64, "policy_kwargs": {"net_arch": [64, 64]}},
+}
+
+
+def setting(cfg: dict, key: str):
+    """The value of dotted field `key` of a training config, or its default (`DEFAULTS`)."""
+    node, default = cfg, DEFAULTS
+    for part in key.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+        default = default[part]
+    return default if node is None else node
 
 
 def parse_yaml(text: str, where: str):
@@ -113,7 +143,10 @@ def check(cfg, where: str = "config") -> dict:
             problems.append(f"{k}: missing")
     if "env_id" in cfg:
         if not isinstance(cfg["env_id"], str):
-            problems.append(f"env_id: expected a registered id, got {cfg['env_id']!r}; allowed: {', '.join(e.id for e in tasks.entries())}")
+            problems.append(
+                f"env_id: expected a registered id, got {cfg['env_id']!r}; allowed: "
+                f"{', '.join(e.id for e in tasks.entries())}"
+            )
         else:
             try:
                 tasks.get(cfg["env_id"])
@@ -138,7 +171,12 @@ def check(cfg, where: str = "config") -> dict:
     if "clip_obs" in n and not (_num(n["clip_obs"]) and n["clip_obs"] > 0):
         problems.append(f"normalize.clip_obs: expected a number > 0, got {n['clip_obs']!r}")
     names = _ppo_arguments()
-    ppo = _section(cfg, "ppo", names if names is not None else tuple(cfg["ppo"] if isinstance(cfg.get("ppo"), dict) else ()), problems)
+    ppo = _section(
+        cfg,
+        "ppo",
+        names if names is not None else tuple(cfg["ppo"] if isinstance(cfg.get("ppo"), dict) else ()),
+        problems,
+    )
     for k, v in ppo.items():
         if k in PPO_RANGES and not PPO_RANGES[k][0](v):
             problems.append(f"ppo.{k}: expected {PPO_RANGES[k][1]}, got {v!r}")

@@ -1,9 +1,9 @@
 """Demonstrations: the scripted policies' episodes in any action space, recorded as Minari
 datasets, loaded for behaviour cloning, and replayed for start states.
 
-A *teacher* is a task's scripted reference policy (`deltahands.tasks.TaskEntry.
-scripted_policy`), which commands absolute actuator targets, adapted to the action space of
-the env it runs in (`ActionAdapter`): absolute or delta targets, actuators or a software
+A *teacher* is a task's scripted reference policy (`deltahands.policies.scripted(task)`),
+which commands absolute actuator targets, adapted to the action space of the env it runs in
+(`ActionAdapter`): absolute or delta targets, actuators or a software
 synergy's latent (the latent that best reproduces the scripted actuator targets, fitted by
 damped Gauss-Newton; the fit's error is recorded).
 
@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from . import tasks
-from .errors import ArgumentError
+from .. import policies, tasks
+from ..errors import ArgumentError
+from ..hands import DEFAULT_HAND
 
 #: The delta mode's step of a normalised target per unit action (crates/deltahands-sim
 #: control.rs DELTA_SCALE).
@@ -49,11 +50,13 @@ class ActionAdapter:
         self.delta = u._kwargs["action_mode"] == "delta"
         self.synergy = None
         if self.control.startswith("synergy:"):
-            from .synergies import Synergy
+            from ..synergies import Synergy
 
             self.synergy = Synergy(self.control.split(":", 1)[1], u.hand)
         elif self.control != "actuators":
-            raise ArgumentError(f"argument `control`: demonstrations drive 'actuators' or 'synergy:<name>', not {self.control!r}")
+            raise ArgumentError(
+                f"argument `control`: demonstrations drive 'actuators' or 'synergy:<name>', not {self.control!r}"
+            )
         self.errors: list[float] = []
         self.z = None
 
@@ -111,8 +114,9 @@ class Teacher:
     """A task's scripted policy acting in `env`'s action space (a single env)."""
 
     def __init__(self, env):
-        entry = type(env.unwrapped).TASK
-        self.policy = entry.policy()(env, commands="actuators")
+        from .. import policies
+
+        self.policy = policies.scripted(type(env.unwrapped).TASK.name)(env, commands="actuators")
         self.adapter = ActionAdapter(env)
 
     def reset(self, obs):
@@ -151,7 +155,18 @@ def _env_kwargs(task: str, hand: str, control: str, env_kwargs: dict | None):
     return kw
 
 
-def record(task: str, hand: str = "paper-9", control: str = "actuators", episodes: int = 100, out: str = "datasets", seed: int = DEMO_SEED, env_kwargs: dict | None = None, dataset_id: str | None = None, noise: float = 0.0, progress: bool = False) -> dict:
+def record(
+    task: str,
+    hand: str = DEFAULT_HAND,
+    control: str = "actuators",
+    episodes: int = 100,
+    out: str = "datasets",
+    seed: int = DEMO_SEED,
+    env_kwargs: dict | None = None,
+    dataset_id: str | None = None,
+    noise: float = 0.0,
+    progress: bool = False,
+) -> dict:
     """Record `episodes` episodes of `task`'s scripted policy on seeds `seed`, `seed + 1`,
     ... into a Minari dataset under `out` (a datasets root); `env_kwargs` are the env's
     arguments besides hand and control (the training config's `env`, so the demos are in
@@ -162,8 +177,6 @@ def record(task: str, hand: str = "paper-9", control: str = "actuators", episode
     `infos["teacher_action"]` (what behaviour cloning learns). Returns a summary (path,
     success rate, mean return, fit error of a synergy's latent)."""
     minari = _minari()
-    from minari.data_collector import EpisodeBuffer
-
     entry = tasks.get(task)
     kw = _env_kwargs(entry.name, hand, control, env_kwargs)
     env = gym.make(entry.id, **kw)
@@ -176,47 +189,16 @@ def record(task: str, hand: str = "paper-9", control: str = "actuators", episode
 
         bar = tqdm(total=episodes, desc=f"recording {entry.name} demos", unit="episode")
     for ep in range(int(episodes)):
-        s = int(seed) + ep
-        obs, _ = env.reset(seed=s)
-        teacher.reset(obs)
-        O, A, R, T, TR = [obs], [], [], [], []
-        infos: dict[str, list] = {}
-        while True:
-            label = teacher(obs)
-            a = np.clip(label + rng.normal(0.0, noise, label.shape), -1, 1).astype(np.float32) if noise > 0 else label
-            obs, r, term, trunc, info = env.step(a)
-            info = dict(info, teacher_action=label)
-            O.append(obs)
-            A.append(a)
-            R.append(float(r))
-            T.append(bool(term))
-            TR.append(bool(trunc))
-            for k, v in info.items():
-                infos.setdefault(k, []).append(v)
-            if term or trunc:
-                break
-        wins += bool(info["is_success"])
-        returns.append(sum(R))
+        buf, success, ret = _record_episode(env, teacher, ep, int(seed) + ep, rng, noise)
+        buffers.append(buf)
+        wins += success
+        returns.append(ret)
         fit.extend(teacher.fit_errors)
-        buffers.append(
-            EpisodeBuffer(
-                id=ep,
-                seed=s,
-                observations=np.asarray(O, np.float32),
-                actions=np.asarray(A, np.float32),
-                rewards=R,
-                terminations=T,
-                truncations=TR,
-                infos={k: np.asarray(v) for k, v in infos.items()},
-            )
-        )
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
     name = dataset_id or dataset_name(entry.name, hand, control)
-    root = os.path.abspath(out)
-    os.makedirs(root, exist_ok=True)
     summary = {
         "task": entry.name,
         "hand": hand,
@@ -228,10 +210,55 @@ def record(task: str, hand: str = "paper-9", control: str = "actuators", episode
         "success_rate": wins / max(1, episodes),
         "mean_return": float(np.mean(returns)) if returns else float("nan"),
         "steps": int(sum(len(b.actions) for b in buffers)),
-        "policy": entry.scripted_policy,
+        "policy": policies.qualified_name(entry.name),
         # A synergy's latent stands for the scripted actuator targets within this (m).
         "latent_fit_error_m": {"mean": float(np.mean(fit)), "max": float(np.max(fit))} if fit else None,
     }
+    summary["path"] = _write_dataset(minari, os.path.abspath(out), name, buffers, env, summary)
+    env.close()
+    return summary
+
+
+def _record_episode(env, teacher, ep: int, seed: int, rng, noise: float):
+    """One episode of the teacher from `seed` (its actions plus DART noise), as a Minari
+    episode buffer, whether it succeeded and its return."""
+    from minari.data_collector import EpisodeBuffer
+
+    obs, _ = env.reset(seed=seed)
+    teacher.reset(obs)
+    O, A, R, T, TR = [obs], [], [], [], []  # noqa: E741 (observations, actions, ...)
+    infos: dict[str, list] = {}
+    while True:
+        label = teacher(obs)
+        a = np.clip(label + rng.normal(0.0, noise, label.shape), -1, 1).astype(np.float32) if noise > 0 else label
+        obs, r, term, trunc, info = env.step(a)
+        info = dict(info, teacher_action=label)
+        O.append(obs)
+        A.append(a)
+        R.append(float(r))
+        T.append(bool(term))
+        TR.append(bool(trunc))
+        for k, v in info.items():
+            infos.setdefault(k, []).append(v)
+        if term or trunc:
+            break
+    buf = EpisodeBuffer(
+        id=ep,
+        seed=seed,
+        observations=np.asarray(O, np.float32),
+        actions=np.asarray(A, np.float32),
+        rewards=R,
+        terminations=T,
+        truncations=TR,
+        infos={k: np.asarray(v) for k, v in infos.items()},
+    )
+    return buf, bool(info["is_success"]), sum(R)
+
+
+def _write_dataset(minari, root: str, name: str, buffers, env, summary: dict) -> str:
+    """Write the episodes as Minari dataset `name` under the datasets root `root` (replacing
+    one of that name) with the summary beside it; return its folder."""
+    os.makedirs(root, exist_ok=True)
     old = os.environ.get("MINARI_DATASETS_PATH")
     os.environ["MINARI_DATASETS_PATH"] = root
     try:
@@ -243,7 +270,7 @@ def record(task: str, hand: str = "paper-9", control: str = "actuators", episode
             env=env,
             eval_env=env.spec,
             author_email="deltahands@example.invalid",
-            algorithm_name=f"scripted ({entry.scripted_policy})",
+            algorithm_name=f"scripted ({summary['policy']})",
             author="deltahands",
             code_permalink="https://example.invalid/deltahands-gym",
             description=json.dumps(summary),
@@ -256,9 +283,7 @@ def record(task: str, hand: str = "paper-9", control: str = "actuators", episode
     path = os.path.join(root, *name.split("/"))
     with open(os.path.join(path, "deltahands.json"), "w") as f:
         json.dump(summary, f, indent=2)
-    summary["path"] = path
-    env.close()
-    return summary
+    return path
 
 
 @dataclass
@@ -293,7 +318,9 @@ class Demos:
 def _locate(path: str):
     p = pathlib.Path(path).resolve()
     if not (p / "data").is_dir():
-        raise ArgumentError(f"argument `dataset`: {path!r} is not a recorded dataset (a folder with data/ and metadata)")
+        raise ArgumentError(
+            f"argument `dataset`: {path!r} is not a recorded dataset (a folder with data/ and metadata)"
+        )
     return str(p.parent.parent), f"{p.parent.name}/{p.name}"
 
 
@@ -315,24 +342,39 @@ def load(path: str) -> Demos:
     with open(os.path.join(path, "deltahands.json")) as f:
         summary = json.load(f)
     obs = np.concatenate([e.observations[:-1] for e in eps]).astype(np.float32)
-    act = np.concatenate([e.infos["teacher_action"] if "teacher_action" in e.infos else e.actions for e in eps]).astype(np.float32)
+    act = np.concatenate([e.infos["teacher_action"] if "teacher_action" in e.infos else e.actions for e in eps]).astype(
+        np.float32
+    )
     rew = np.concatenate([e.rewards for e in eps]).astype(np.float64)
     starts = np.concatenate([np.arange(len(e.actions)) == 0 for e in eps])
     entry = tasks.get(summary["task"])
-    return Demos(obs, act, rew, starts, [int(summary["first_seed"]) + int(e.id) for e in eps], [len(e.actions) for e in eps], eps, summary, summary["env_kwargs"], entry.id)
+    return Demos(
+        obs,
+        act,
+        rew,
+        starts,
+        [int(summary["first_seed"]) + int(e.id) for e in eps],
+        [len(e.actions) for e in eps],
+        eps,
+        summary,
+        summary["env_kwargs"],
+        entry.id,
+    )
 
 
-def replay_states(demos: Demos, points=(0.25, 0.5, 0.75, 0.9), episodes: int | None = None, env_kwargs: dict | None = None) -> list[bytes]:
+def replay_states(
+    demos: Demos, points=(0.25, 0.5, 0.75, 0.9), episodes: int | None = None, env_kwargs: dict | None = None
+) -> list[bytes]:
     """Env states along the demonstrations, regenerated by replaying each episode's
     actions from its seed: at each fraction in `points` of the episode's length. With
     `env_kwargs`, the env they are restored into (it must have the demos' config)."""
-    from .envs import get_state
+    from ..envs import get_state
 
     kw = dict(demos.env_kwargs)
     kw.update(env_kwargs or {})
     env = gym.make(demos.env_id, **kw)
     states = []
-    for e, seed in list(zip(demos.episodes, demos.seeds))[: episodes or len(demos.episodes)]:
+    for e, seed in list(zip(demos.episodes, demos.seeds, strict=False))[: episodes or len(demos.episodes)]:
         n = len(e.actions)
         at = sorted({min(n - 1, max(1, int(round(p * n)))) for p in points})
         env.reset(seed=int(seed))

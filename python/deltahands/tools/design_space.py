@@ -1,7 +1,7 @@
 """Design-space property tests: random hand designs, built and stepped on every task.
 
-    python -m deltahands.design_space --specs 2000 --out design_space.jsonl
-    python -m deltahands.design_space --table design_space.jsonl
+    python -m deltahands.tools.design_space --specs 2000 --out design_space.jsonl
+    python -m deltahands.tools.design_space --table design_space.jsonl
 
 `random_spec(rng)` draws a hand design from the whole space the spec format allows, not
 just the presets: 1 to 6 fingers at even, jittered or random angles, geometry across the
@@ -52,7 +52,12 @@ def _u(rng, lo_hi) -> float:
 
 
 def _geometry(rng) -> dict:
-    return dict(base_radius=_u(rng, BASE_RADIUS), ee_radius=_u(rng, EE_RADIUS), link_length=_u(rng, LINK_LENGTH), stroke=_u(rng, STROKE))
+    return dict(
+        base_radius=_u(rng, BASE_RADIUS),
+        ee_radius=_u(rng, EE_RADIUS),
+        link_length=_u(rng, LINK_LENGTH),
+        stroke=_u(rng, STROKE),
+    )
 
 
 def _angles(rng, n: int) -> list[float]:
@@ -105,7 +110,7 @@ def random_spec(rng: np.random.Generator, name: str = "random") -> str:
     off = [float(rng.uniform(-0.002, 0.002)), float(rng.uniform(-0.006, 0.0)), float(rng.uniform(0.004, 0.018))]
     lines += [f"offset = {off!r}", "", "[layout]", f"radius = {radius!r}", "coupling_link_length = 0.02"]
     lines += ["", "[mount]", "position = [0.0, 0.0, 0.12]", f"rpy = [{math.pi!r}, 0.0, 0.0]"]
-    for a, f, g in zip(_angles(rng, n), legs, own):
+    for a, f, g in zip(_angles(rng, n), legs, own, strict=False):
         lines += ["", "[[fingers]]", f"angle = {a % (2 * math.pi)!r}", f"actuators = {f}"]
         if g is not None:
             lines += ["[fingers.geometry]"] + [f"{k} = {v!r}" for k, v in g.items()]
@@ -142,8 +147,8 @@ def check_spec(toml: str, task: str, steps: int = 1000, seed: int = 0, **kwargs)
     that holds still."""
     import gymnasium as gym
 
-    from . import tasks
-    from .errors import ConfigError
+    from .. import tasks
+    from ..errors import ConfigError
 
     entry = tasks.get(task)
     try:
@@ -203,7 +208,7 @@ def run(specs: int, seed: int = 0, task_names=None, steps: int = 1000, out: str 
     """Draw `specs` designs from `seed` and check each on every task; with `out`, append a
     JSON line per (spec, case) and resume from the lines already there. A case is a task,
     or a task with the arguments of `EXTRA_CASES` (its "task" field says which)."""
-    from . import tasks
+    from .. import tasks
 
     names = task_names or tasks.names()
     done: list[dict] = []
@@ -219,7 +224,12 @@ def run(specs: int, seed: int = 0, task_names=None, steps: int = 1000, out: str 
             if (i, label(t, kw)) in seen:
                 continue
             t0 = time.perf_counter()
-            r = {"spec": i, "task": label(t, kw), **check_spec(toml, t, steps, seed=i, **kw), "seconds": round(time.perf_counter() - t0, 2)}
+            r = {
+                "spec": i,
+                "task": label(t, kw),
+                **check_spec(toml, t, steps, seed=i, **kw),
+                "seconds": round(time.perf_counter() - t0, 2),
+            }
             if r["outcome"] not in ("ok", "refused"):
                 r["toml"] = toml
             results.append(r)
@@ -236,10 +246,13 @@ def run(specs: int, seed: int = 0, task_names=None, steps: int = 1000, out: str 
 def table(results: list[dict]) -> str:
     """Per task: specs checked, refused (with the commonest reasons), stepped without error,
     and every other outcome."""
-    rows = ["| task | specs | refused | stepped, no error | physics errors | other failures | commonest refusals |", "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| task | specs | refused | stepped, no error | physics errors | other failures | commonest refusals |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for t in sorted({r["task"] for r in results}):
         rs = [r for r in results if r["task"] == t]
-        count = lambda o: sum(r["outcome"] == o for r in rs)  # noqa: E731
+        count = lambda o: sum(r["outcome"] == o for r in rs)  # noqa: E731, B023 (used in this iteration)
         reasons: dict = {}
         for r in rs:
             if r["outcome"] == "refused":
@@ -247,7 +260,9 @@ def table(results: list[dict]) -> str:
                 reasons[key] = reasons.get(key, 0) + 1
         top = "; ".join(f"{k} ({v})" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])[:3])
         other = len(rs) - count("ok") - count("refused") - count("physics_error")
-        rows.append(f"| {t} | {len(rs)} | {count('refused')} | {count('ok')} | {count('physics_error')} | {other} | {top} |")
+        rows.append(
+            f"| {t} | {len(rs)} | {count('refused')} | {count('ok')} | {count('physics_error')} | {other} | {top} |"
+        )
     return "\n".join(rows)
 
 
@@ -260,7 +275,7 @@ def _reason(detail: str) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m deltahands.design_space", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m deltahands.tools.design_space", description=__doc__.split("\n\n")[0])
     p.add_argument("--specs", type=int, default=1000, help="random hand designs to draw (default 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--task", nargs="+", default=None, help="tasks to check (default: every registered task)")

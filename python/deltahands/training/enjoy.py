@@ -6,8 +6,15 @@ import gymnasium as gym
 import numpy as np
 
 
-def enjoy(run_dir: str, episodes: int = 3, gif: str | None = None, mp4: str | None = None, seed: int = 2_000_000, fps: int = 20):
-    from .train import load_actor
+def enjoy(
+    run_dir: str,
+    episodes: int = 3,
+    gif: str | None = None,
+    mp4: str | None = None,
+    seed: int = 2_000_000,
+    fps: int = 20,
+):
+    from .runs import load_actor
 
     cfg, policy = load_actor(run_dir)
     act = lambda o: policy(o[None])[0]  # noqa: E731

@@ -1,8 +1,8 @@
 """Soak test: step every task for many env steps through autoresets and report resident
 memory, physics errors and throughput as it goes.
 
-    python -m deltahands.soak --task all --steps 10000000 --out soak/
-    python -m deltahands.soak --out soak/ --table      # the Markdown table of what is done
+    python -m deltahands.tools.soak --task all --steps 10000000 --out soak/
+    python -m deltahands.tools.soak --out soak/ --table      # the Markdown table of what is done
 
 Each task runs a native vector env of `--num-envs` envs. Actions alternate in blocks of
 1,000 env steps between uniformly random ones and policy-like ones (a random walk with
@@ -42,12 +42,21 @@ def _done(path: str) -> list[dict]:
         return [json.loads(line) for line in f if line.strip()]
 
 
-def soak_task(task: str, steps: int, out: str, num_envs: int = 64, num_threads: int | None = None, every: int = 1_000_000, seed: int = 0, log=print) -> list[dict]:
+def soak_task(
+    task: str,
+    steps: int,
+    out: str,
+    num_envs: int = 64,
+    num_threads: int | None = None,
+    every: int = 1_000_000,
+    seed: int = 0,
+    log=print,
+) -> list[dict]:
     """Soak one task (a name in `deltahands.tasks`) up to `steps` env steps in all, resuming
     from ``out/<task>.jsonl``; returns its lines."""
     import gymnasium as gym
 
-    from . import tasks
+    from .. import tasks
 
     entry = tasks.get(task)
     path = os.path.join(out, f"{entry.name}.jsonl")
@@ -78,11 +87,22 @@ def soak_task(task: str, steps: int, out: str, num_envs: int = 64, num_threads: 
         total += num_envs
         if total // every > (total - num_envs) // every or total >= steps:
             dt = time.perf_counter() - t0
-            line = {"task": entry.name, "segment": segment, "env_steps": total, **block, "rss_mb": round(rss_mb(), 1), "env_steps_per_s": round((total - n0) / dt, 1), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            line = {
+                "task": entry.name,
+                "segment": segment,
+                "env_steps": total,
+                **block,
+                "rss_mb": round(rss_mb(), 1),
+                "env_steps_per_s": round((total - n0) / dt, 1),
+                "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            }
             with open(path, "a") as f:
                 f.write(json.dumps(line) + "\n")
             lines.append(line)
-            log(f"{entry.name}: {total:,} env steps, {block['episodes']} episodes, {block['physics_errors']} physics errors, {line['rss_mb']} MB, {line['env_steps_per_s']:,.0f} env steps/s")
+            log(
+                f"{entry.name}: {total:,} env steps, {block['episodes']} episodes, {block['physics_errors']} "
+                f"physics errors, {line['rss_mb']} MB, {line['env_steps_per_s']:,.0f} env steps/s"
+            )
             block = dict(episodes=0, physics_errors=0)
             t0, n0 = time.perf_counter(), total
     env.close()
@@ -94,7 +114,11 @@ def table(out: str) -> str:
     errors and their rate per million episodes, memory after the first block, its largest
     rise since and its change at the end within one process (the largest over processes),
     and throughput (first and last block)."""
-    rows = ["| task | env steps | episodes | physics errors | per million episodes | memory after warm-up (MB) | largest rise since (MB) | change at the end (MB) | env steps/s, first / last block |", "|---|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| task | env steps | episodes | physics errors | per million episodes | memory after warm-up (MB) | "
+        "largest rise since (MB) | change at the end (MB) | env steps/s, first / last block |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for name in sorted(f[:-6] for f in os.listdir(out) if f.endswith(".jsonl")):
         lines = _done(os.path.join(out, f"{name}.jsonl"))
         if not lines:
@@ -109,14 +133,17 @@ def table(out: str) -> str:
         growth = max(max(r) - r[0] for r in segs.values())
         end = max(r[-1] - r[0] for r in segs.values())
         rate = 1e6 * err / eps if eps else float("nan")
-        rows.append(f"| {name} | {lines[-1]['env_steps']:,} | {eps:,} | {err} | {rate:.1f} | {warm:.1f} | {growth:+.1f} | {end:+.1f} | {lines[0]['env_steps_per_s']:,.0f} / {lines[-1]['env_steps_per_s']:,.0f} |")
+        rows.append(
+            f"| {name} | {lines[-1]['env_steps']:,} | {eps:,} | {err} | {rate:.1f} | {warm:.1f} | {growth:+.1f} "
+            f"| {end:+.1f} | {lines[0]['env_steps_per_s']:,.0f} / {lines[-1]['env_steps_per_s']:,.0f} |"
+        )
     return "\n".join(rows)
 
 
 def main(argv=None) -> int:
-    from . import tasks
+    from .. import tasks
 
-    p = argparse.ArgumentParser(prog="python -m deltahands.soak", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m deltahands.tools.soak", description=__doc__.split("\n\n")[0])
     p.add_argument("--task", nargs="+", default=["all"], help=f"tasks to soak, or all ({' '.join(tasks.names())})")
     p.add_argument("--steps", type=int, default=10_000_000, help="env steps per task in all (default 10,000,000)")
     p.add_argument("--out", default="soak", help="results directory (default soak/); a rerun resumes from it")

@@ -1,0 +1,463 @@
+"""``deltahands train``: SB3 PPO on a DeltaHands env from a YAML config.
+
+It sets ``torch.set_num_threads(1)`` (beside the rayon pool on 2 cores), shows a progress
+bar, logs to TensorBoard and CSV, evaluates the deterministic policy during training and on
+100 held-out episodes at the end, and writes into the run directory: ``model.zip``,
+``vecnormalize.pkl``, ``config.yaml``, ``progress.csv`` (SB3 log), ``eval.csv`` (the
+learning curve), ``learning_curve.png`` and ``summary.json`` (success rate, final goal
+distance, env steps/s, wall time).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import os
+import time
+from importlib import resources
+
+import numpy as np
+import yaml
+
+from .. import tasks
+from ..errors import ArgumentError, ConfigError
+from . import config as train_config
+from .artifacts import plot_curve, task_metrics, write_summary
+
+
+def load_config(path: str | None = None, overrides: dict | None = None, task: str = "cube") -> dict:
+    """A config from `path`, or the shipped config of `task` (a name in
+    `deltahands.tasks`), with dotted-key overrides (`set_dotted`)."""
+    if path is None:
+        text = resources.files("deltahands.configs").joinpath(tasks.get(task).train_config).read_text()
+    else:
+        if not os.path.exists(path):
+            raise ArgumentError(f"argument `config`: no such file {path!r}")
+        with open(path) as f:
+            text = f.read()
+    where = path or f"the shipped {task} config"
+    if overrides:
+        where += f" with overrides {', '.join(overrides)}"
+    cfg = train_config.parse_yaml(text, where)
+    if not isinstance(cfg, dict):
+        train_config.check(cfg, where)
+    for key, value in (overrides or {}).items():
+        set_dotted(cfg, key, value)
+    return train_config.check(cfg, where)
+
+
+def set_dotted(cfg: dict, key: str, value) -> None:
+    """Set `cfg[a][b][c] = value` for `key` "a.b.c", making the mappings on the way."""
+    node = cfg
+    parts = key.split(".")
+    if not all(parts):
+        raise ConfigError(f"override {key!r}: expected dotted keys like ppo.n_steps")
+    for i, p in enumerate(parts[:-1]):
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"override {key!r}: {'.'.join(parts[: i + 1])} is {node!r}, not a mapping")
+    node[parts[-1]] = value
+
+
+def _make_env(cfg, seed, num_envs=None):
+    from ..sb3 import make_vec_env
+
+    return make_vec_env(cfg["env_id"], num_envs=num_envs or cfg["num_envs"], seed=seed, **cfg.get("env", {}))
+
+
+def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, policy=None, detail=False):
+    """Success rate and the task's curve metric over `episodes` episodes on held-out seeds
+    (`deltahands.tasks`: for the cube the mean final pose error, position error plus 0.05 m
+    per rad of yaw error; for the cap the mean final angle in turns; for the cloth the mean
+    final normalised performance). With `detail`, also a dict of every metric of the task.
+    `policy(obs) -> actions` replaces the model when given (baselines)."""
+    n = min(episodes, cfg["num_envs"])
+    venv = _make_env(cfg, seed, n)
+    obs = venv.reset()
+    done_eps, finals = 0, []
+    started = np.ones(n, bool)
+    while done_eps < episodes:
+        if policy is not None:
+            act = policy(obs)
+        else:
+            o = norm.normalize_obs(obs) if norm is not None else obs
+            act, _ = model.predict(o, deterministic=deterministic)
+        obs, _, dones, infos = venv.step(act)
+        for i, d in enumerate(dones):
+            if d and started[i]:
+                finals.append(infos[i])
+                done_eps += 1
+                if done_eps >= episodes:
+                    break
+    venv.close()
+    finals = finals[:episodes]
+    metrics = task_metrics(cfg["env_id"])[2](finals)
+    out = (float(np.mean([f["is_success"] for f in finals])), next(iter(metrics.values())))
+    return out + (metrics,) if detail else out
+
+
+class Interrupted(Exception):
+    """Training stopped on SIGINT or SIGTERM after saving a checkpoint."""
+
+
+def _demos(cfg: dict, a: dict, run_dir: str, progress: bool):
+    """The run's demonstrations: the configured dataset, the one recorded in an earlier
+    attempt of this run, or a new recording in the run's action space."""
+    from . import demos
+
+    d = a["demos"]
+    if d["dataset"]:
+        return demos.load(d["dataset"])
+    env = {k: v for k, v in cfg.get("env", {}).items() if k != "num_threads"}
+    entry = tasks.get(cfg["env_id"])
+    hand, control = env.get("hand", entry.defaults()["hand"]), env.get("control", entry.defaults()["control"])
+    name = demos.dataset_name(entry.name, hand, control)
+    path = os.path.join(run_dir, "demos", *name.split("/"))
+    if not os.path.isfile(os.path.join(path, "deltahands.json")):
+        kw = {k: v for k, v in env.items() if k not in ("hand", "control")}
+        demos.record(
+            entry.name,
+            hand,
+            control,
+            episodes=int(d["episodes"]),
+            out=os.path.join(run_dir, "demos"),
+            seed=int(d["seed"]),
+            env_kwargs=kw,
+            noise=float(d["noise"]),
+            progress=progress,
+        )
+    return demos.load(path)
+
+
+class _Run:
+    """What the steps of one training run share: its config, directories, envs, aids,
+    model and learning curve."""
+
+    def __init__(self, cfg: dict, run_dir: str, resume: bool, log):
+        from . import aids
+
+        self.cfg, self.run_dir, self.resume = cfg, run_dir, resume
+        self.say = log or (lambda m: None)
+        self.ckpt_dir = os.path.join(run_dir, "checkpoint")
+        self.a = aids.settings(cfg)
+        self.seed = int(cfg["seed"])
+        self.gamma = train_config.setting(cfg, "ppo.gamma")
+        self.ev = cfg["eval"]
+        self.key = tasks.get(cfg["env_id"]).curve.key
+        self.curve: list[dict] = []
+        self.aid_report: dict = {}
+        self.wall0 = 0.0
+        self.t0 = time.time()
+        self.ck = None
+        self.demo = self.starts = self.states = None
+        self.native = self.venv = self.model = None
+
+    def wall(self) -> float:
+        return self.wall0 + time.time() - self.t0
+
+
+def _start_run_dir(run: _Run) -> None:
+    """The run directory: its config for a new run, its checkpoint for a resumed one."""
+    os.makedirs(run.run_dir, exist_ok=True)
+    if run.resume:
+        if not os.path.isfile(os.path.join(run.ckpt_dir, "state.pkl")):
+            raise ArgumentError(
+                f"argument `resume`: {run.run_dir!r} has no checkpoint to resume (checkpoint/state.pkl)"
+            )
+    else:
+        with open(os.path.join(run.run_dir, "config.yaml"), "w") as f:
+            yaml.safe_dump(run.cfg, f)
+
+
+def _training_envs(run: _Run, progress_bar: bool) -> None:
+    """The native vector env, the demonstrations and start-state curriculum of the aids,
+    and the normalised, monitored env PPO trains on."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from . import aids
+
+    cfg, a = run.cfg, run.a
+    run.native = _make_env(cfg, run.seed)
+    if aids.any_enabled(a):
+        run.demo = _demos(cfg, a, run.run_dir, progress_bar)
+        run.say(
+            f"demonstrations: {len(run.demo.lengths)} episodes, {len(run.demo.observations)} steps, scripted success "
+            f"{100 * run.demo.summary['success_rate']:.0f}% (noise {run.demo.summary.get('noise', 0.0)})"
+        )
+    inner = run.native
+    if a["curriculum"]["enabled"]:
+        from .demos import replay_states
+
+        c = a["curriculum"]
+        run.states = replay_states(
+            run.demo, points=c["points"], episodes=int(c["episodes"]), env_kwargs={"max_episode_steps": None}
+        )
+        run.starts = aids.demo_starts(
+            run.native, run.states, float(c["fraction"]), float(c["anneal_timesteps"]), seed=run.seed
+        )
+        inner = run.starts
+        run.say(
+            f"curriculum: {len(run.states)} start states, fraction {c['fraction']} annealed over "
+            f"{c['anneal_timesteps']:g} env steps"
+        )
+    run.venv = VecNormalize(
+        VecMonitor(inner),
+        norm_obs=train_config.setting(cfg, "normalize.obs"),
+        norm_reward=train_config.setting(cfg, "normalize.reward"),
+        clip_obs=train_config.setting(cfg, "normalize.clip_obs"),
+        gamma=run.gamma,
+    )
+
+
+def _restore_checkpoint(run: _Run) -> None:
+    """The model, normalisation, env states, generators and curve of the checkpoint."""
+    import pickle
+
+    import torch
+    from stable_baselines3 import PPO
+
+    with open(os.path.join(run.ckpt_dir, "state.pkl"), "rb") as f:
+        ck = run.ck = pickle.load(f)
+    model = run.model = PPO.load(os.path.join(run.ckpt_dir, "model.zip"), env=run.venv, device="cpu")
+    model.num_timesteps = ck["num_timesteps"]
+    for i, st in enumerate(ck["env_states"]):
+        run.native.set_state(i, st)
+    venv = run.venv
+    venv.obs_rms, venv.ret_rms, venv.returns = ck["obs_rms"], ck["ret_rms"], ck["returns"]
+    model._last_obs, model._last_episode_starts = ck["last_obs"], ck["last_episode_starts"]
+    venv.old_obs = ck["old_obs"]
+    torch.set_rng_state(ck["torch_rng"])
+    np.random.set_state(ck["numpy_rng"])
+    if run.starts is not None:
+        run.starts.rng.bit_generator.state, run.starts.t, run.starts.started = ck["starts"]
+    run.curve, run.aid_report, run.wall0 = ck["curve"], ck["aids"], ck["wall_time"]
+    run.say(f"resuming {run.run_dir} at {model.num_timesteps} env steps")
+
+
+def _new_model(run: _Run, verbose: int) -> None:
+    """A fresh PPO model, its normalisation seeded from the demos and behaviour-cloned on
+    them when the aids say so."""
+    from stable_baselines3 import PPO
+
+    from . import aids
+
+    run.model = PPO(
+        "MlpPolicy", run.venv, seed=run.seed, device="cpu", verbose=verbose, **copy.deepcopy(run.cfg["ppo"])
+    )
+    if run.demo is not None:
+        aids.seed_normalization(run.venv, run.demo, run.gamma)
+    if run.a["bc"]["enabled"]:
+        b = run.a["bc"]
+        t_bc = time.time()
+        bc = run.aid_report["bc"] = aids.behaviour_clone(
+            run.model,
+            run.venv,
+            run.demo,
+            int(b["epochs"]),
+            int(b["batch_size"]),
+            float(b["learning_rate"]),
+            bool(b["value"]),
+            run.gamma,
+            log_std=b["log_std"],
+            seed=run.seed,
+        )
+        bc["wall_time_s"] = time.time() - t_bc
+        run.say(
+            f"behaviour cloning: {b['epochs']} epochs on {bc['samples']} steps, nll "
+            f"{bc['nll_first']:.2f} -> {bc['nll_last']:.2f}"
+        )
+
+
+def _callbacks(run: _Run, callback, stop: dict):
+    """The evaluation callback, the aids' BC-during-PPO, the caller's callbacks and the
+    checkpoint saver (last, so that it sees every other callback's state)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from . import aids
+
+    ev, every_ckpt = run.ev, int(train_config.setting(run.cfg, "checkpoint.every_timesteps"))
+
+    class Evaluate(BaseCallback):
+        def __init__(self, next_at):
+            super().__init__()
+            self.next = next_at
+
+        def _on_step(self):
+            if self.num_timesteps >= self.next:
+                self.next += ev["every_timesteps"]
+                s, d = evaluate(self.model, run.cfg, run.venv, ev["episodes_during"], ev["seed"])
+                point = {"timesteps": int(self.num_timesteps), "success_rate": s, run.key: d, "wall_time": run.wall()}
+                run.curve.append(point)
+                self.logger.record("eval/success_rate", s)
+                self.logger.record(f"eval/{run.key}", d)
+            return True
+
+    class Checkpoint(BaseCallback):
+        """Keeps the state as of the last PPO update (the start of each rollout) and saves
+        it every `every_ckpt` env steps and when a signal stops the run."""
+
+        def __init__(self, next_at):
+            super().__init__()
+            self.next = next_at
+            self.snap = None
+
+        def _on_rollout_start(self):
+            self.snap = _snapshot(run, self.model, evaluator.next, self.next)
+            if self.model.num_timesteps >= self.next and self.model.num_timesteps > 0:
+                self.next += every_ckpt
+                self.snap["ckpt_next"] = self.next
+                self.save()
+
+        def save(self):
+            import pickle
+
+            os.makedirs(run.ckpt_dir, exist_ok=True)
+            self.model.save(os.path.join(run.ckpt_dir, "model.zip"))
+            with open(os.path.join(run.ckpt_dir, "state.tmp"), "wb") as f:
+                pickle.dump(self.snap, f)
+            os.replace(os.path.join(run.ckpt_dir, "state.tmp"), os.path.join(run.ckpt_dir, "state.pkl"))
+
+        def _on_step(self):
+            return stop["signal"] is None
+
+    evaluator = Evaluate(run.ck["eval_next"] if run.ck else 0)
+    saver = Checkpoint(run.ck["ckpt_next"] if run.ck else every_ckpt)
+    callbacks = [evaluator]
+    if run.a["bc_during"]["enabled"]:
+        b = run.a["bc_during"]
+        lr = float(train_config.setting(run.cfg, "ppo.learning_rate"))
+        callbacks.append(
+            aids.bc_during_callback(
+                run.demo,
+                run.venv,
+                float(b["coef"]),
+                int(b["steps"]),
+                int(b["batch_size"]),
+                float(b["anneal_timesteps"]),
+                lr,
+                seed=run.seed,
+            )  # fmt: skip
+        )
+    if callback is not None:
+        callbacks += list(callback) if isinstance(callback, (list, tuple)) else [callback]
+    callbacks.append(saver)
+    return callbacks, saver
+
+
+def _snapshot(run: _Run, model, eval_next: int, ckpt_next: int) -> dict:
+    """Everything a resumed run needs, as of now (the start of a rollout)."""
+    import torch
+
+    venv, starts = run.venv, run.starts
+    return {
+        "num_timesteps": int(model.num_timesteps),
+        "env_states": [run.native.get_state(i) for i in range(run.native.num_envs)],
+        "obs_rms": copy.deepcopy(venv.obs_rms),
+        "ret_rms": copy.deepcopy(venv.ret_rms),
+        "returns": venv.returns.copy(),
+        "old_obs": venv.old_obs.copy(),
+        "last_obs": model._last_obs.copy(),
+        "last_episode_starts": model._last_episode_starts.copy(),
+        "torch_rng": torch.get_rng_state(),
+        "numpy_rng": np.random.get_state(),
+        "starts": (copy.deepcopy(starts.rng.bit_generator.state), starts.t, starts.started)
+        if starts is not None
+        else None,
+        "curve": copy.deepcopy(run.curve),
+        "eval_next": eval_next,
+        "ckpt_next": ckpt_next,
+        "aids": copy.deepcopy(run.aid_report),
+        "wall_time": run.wall(),
+    }
+
+
+def _learn(run: _Run, callbacks, progress_bar: bool, stop: dict) -> None:
+    """PPO's learning loop, with SIGINT and SIGTERM turned into a stop at the next step."""
+    import signal
+    import threading
+
+    def on_signal(signum, frame):
+        stop["signal"] = signum
+
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, on_signal)
+    run.t0 = time.time()
+    try:
+        remaining = int(run.cfg["total_timesteps"]) - (run.model.num_timesteps if run.resume else 0)
+        run.model.learn(
+            max(0, remaining), callback=callbacks, progress_bar=progress_bar, reset_num_timesteps=not run.resume
+        )
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
+def _finish(run: _Run) -> dict:
+    """The final evaluation, the model and statistics, the learning curve and the summary."""
+    cfg, model, venv, ev = run.cfg, run.model, run.venv, run.ev
+    wall = run.wall()
+    s, d, metrics = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"], detail=True)
+    run.curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, run.key: d, "wall_time": wall})
+    model.save(os.path.join(run.run_dir, "model.zip"))
+    venv.save(os.path.join(run.run_dir, "vecnormalize.pkl"))
+    with open(os.path.join(run.run_dir, "eval.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(run.curve[0]))
+        w.writeheader()
+        w.writerows(run.curve)
+    env = cfg.get("env", {})
+    title = f"{cfg['env_id'].split('/')[-1]}, {env.get('hand')}, {env.get('control')}"
+    plot_curve(run.curve, os.path.join(run.run_dir, "learning_curve.png"), title, cfg["env_id"])
+    report = run.aid_report
+    if run.starts is not None:
+        report["curriculum"] = {"start_states": len(run.states), "episodes_started_from_demos": int(run.starts.started)}
+    if run.demo is not None:
+        keep = ("episodes", "success_rate", "noise", "latent_fit_error_m")
+        report["demos"] = {k: run.demo.summary[k] for k in keep if k in run.demo.summary}
+    aids_on = {k: bool(run.a[k]["enabled"]) for k in ("bc", "bc_during", "curriculum")}
+    summary = write_summary(
+        run.run_dir, cfg, s, metrics, int(model.num_timesteps), wall, aids=aids_on, aid_report=report
+    )
+    venv.close()
+    return summary
+
+
+def train(
+    cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, callback=None, resume: bool = False, log=None
+) -> dict:
+    """Train PPO as `cfg` says into `run_dir` and return the summary. `callback`: an extra
+    SB3 callback (or list of them) run after the evaluation callback (the benchmark's
+    suite-wide progress bar uses it); None changes nothing.
+
+    Training aids (`cfg["aids"]`, see `deltahands.training.aids`) are off unless the config turns
+    them on. Every `checkpoint.every_timesteps` env steps, and on SIGINT or SIGTERM, the run
+    saves a checkpoint (`run_dir/checkpoint/`: model and optimiser, normalisation, step
+    count, random generators, the training envs' states and the learning curve so far,
+    all as of the last PPO update) and, on a signal, raises `Interrupted`. With `resume`
+    it continues from the checkpoint: the evaluations and the final step count are those of
+    an uninterrupted run."""
+    import torch
+    from stable_baselines3.common.logger import configure
+
+    train_config.check(cfg)
+    torch.set_num_threads(1)
+    run = _Run(cfg, run_dir, resume, log)
+    _start_run_dir(run)
+    _training_envs(run, progress_bar)
+    if resume:
+        _restore_checkpoint(run)
+    else:
+        _new_model(run, verbose)
+    run.model.set_logger(configure(run_dir, ["csv", "tensorboard"]))
+    stop = {"signal": None}
+    callbacks, saver = _callbacks(run, callback, stop)
+    _learn(run, callbacks, progress_bar, stop)
+    if stop["signal"] is not None:
+        saver.save()
+        run.venv.close()
+        raise Interrupted(
+            f"stopped by signal {stop['signal']} at {saver.snap['num_timesteps']} env steps; checkpoint in "
+            f"{run.ckpt_dir}; continue with `deltahands train --resume {run_dir}`"
+        )
+    return _finish(run)
