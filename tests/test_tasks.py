@@ -200,7 +200,7 @@ def fake():
 
 def test_a_registered_fake_task_reaches_every_reader(fake):
     from deltahands import cli
-    from deltahands.training import artifacts, benchmark, report, train
+    from deltahands.training import artifacts, benchmark, evaluation, report, train
 
     env = gym.make(fake.id)
     env.reset(seed=0)
@@ -209,7 +209,8 @@ def test_a_registered_fake_task_reaches_every_reader(fake):
     cfg = train.load_config(task="fakecube", overrides={"env_id": fake.id, "num_envs": 2})
     label, scale, fn = artifacts.task_metrics(fake.id)
     assert (label, scale) == ("final fake metric (mm)", 1e3)
-    s, d = train.evaluate(None, cfg, None, 2, 5, policy=lambda o: np.zeros((o.shape[0], 9), np.float32))
+    r = evaluation.evaluate_config(lambda o: np.zeros((o.shape[0], 9), np.float32), cfg, 2, 5)
+    s, d = r.success_rate, r.curve_value
     assert 0.0 <= s <= 1.0 and d > 0.0
     parser = cli.build_parser()
     assert parser.parse_args(["train", "--task", "fakecube"]).task == "fakecube"

@@ -10,8 +10,9 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from deltahands.training.evaluation import evaluate_config, model_actor
 from deltahands.training.runs import load_run
-from deltahands.training.train import evaluate, load_config, train
+from deltahands.training.train import load_config, train
 
 
 def test_smoke_training_beats_initial_and_do_nothing(tmp_path):
@@ -44,11 +45,10 @@ def test_smoke_training_beats_initial_and_do_nothing(tmp_path):
     from stable_baselines3 import PPO
 
     init = PPO("MlpPolicy", norm, seed=cfg["seed"], device="cpu", **cfg["ppo"])
-    _, initial = evaluate(init, cfg, norm, 64, cfg["eval"]["seed"])
+    initial = evaluate_config(model_actor(init, norm), cfg, 64, cfg["eval"]["seed"]).curve_value
     # Do nothing: in delta mode a zero action holds every actuator where it is.
-    _, nothing = evaluate(
-        None, cfg, None, 64, cfg["eval"]["seed"], policy=lambda o: np.zeros((o.shape[0], 9), np.float32)
-    )
+    zero = lambda o: np.zeros((o.shape[0], 9), np.float32)
+    nothing = evaluate_config(zero, cfg, 64, cfg["eval"]["seed"]).curve_value
     print(
         f"final pose error: trained {trained * 1e3:.2f} mm, initial {initial * 1e3:.2f} mm, do-nothing "
         f"{nothing * 1e3:.2f} mm"

@@ -18,8 +18,8 @@ uses a policy and env whose outcome per seed is known exactly.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

@@ -39,6 +39,7 @@ from .. import tasks
 from ..errors import ArgumentError, ConfigError, MissingExtraError
 from .artifacts import plot_curve, write_summary
 from .config import setting
+from .evaluation import evaluate_config
 
 try:
     import ray
@@ -307,7 +308,7 @@ def _set_log_std(value: float, *, algorithm, **kwargs) -> None:
 class Policy:
     """The policy of an RLlib run: observations ``(n, d)`` -> actions ``(n, k)`` in
     [-1, 1] (by default deterministic, the Gaussian's mean), through RLlib's own observation filter and
-    network. A `policy=` for `deltahands.train.evaluate` and the scripted-policy tools."""
+    network. An `act(obs)` for `deltahands.training.evaluation` and the scripted-policy tools."""
 
     def __init__(self, module, obs_filter=None):
         self.module = module
@@ -375,20 +376,11 @@ def load_policy(run_dir: str):
 
 
 def evaluate(policy, cfg: dict, episodes: int, seed: int) -> tuple[float, dict]:
-    """Success rate and the task's metrics (`deltahands.tasks`) of `policy` over `episodes`
-    episodes of the native vector env seeded `seed, seed + 1, ...` (the held-out seeds; the
-    same episodes as the SB3 backend's evaluation)."""
-    n = min(int(episodes), int(cfg["num_envs"]))
-    env = gym.make_vec(cfg["env_id"], num_envs=n, vectorization_mode="vector_entry_point", **(cfg.get("env", {}) or {}))
-    obs, _ = env.reset(seed=int(seed))
-    finals: list[dict] = []
-    while len(finals) < episodes:
-        obs, _, term, trunc, info = env.step(policy(obs))
-        for i in np.flatnonzero(term | trunc):
-            finals.append({k: info["final_info"][k][i].item() for k in env.info_keys})
-    env.close()
-    finals = finals[:episodes]
-    return float(np.mean([f["is_success"] for f in finals])), tasks.get(cfg["env_id"]).metrics(finals)
+    """Success rate and the task's metrics (`deltahands.tasks`) of `policy` on the held-out
+    seeds `seed, seed + 1, ...`, one episode each (`deltahands.training.evaluation`, the
+    evaluator of both backends)."""
+    r = evaluate_config(policy, cfg, int(episodes), int(seed))
+    return r.success_rate, r.metrics
 
 
 def _cpus(settings: dict) -> tuple[float, str]:

@@ -9,8 +9,8 @@ import os
 import numpy as np
 import yaml
 
-from .. import tasks
 from ..errors import ArgumentError
+from .evaluation import HELD_OUT_SEED, evaluate_config
 
 
 def _one_env(cfg):
@@ -55,63 +55,28 @@ def load_actor(run_dir: str, deterministic: bool = True):
     return cfg, lambda obs: model.predict(norm.normalize_obs(obs), deterministic=deterministic)[0]
 
 
-def evaluate_run(run_dir: str, episodes: int = 100, seed: int = 1_000_000, deterministic: bool = True) -> dict:
-    """Run a trained run's policy (its model, normalisation statistics and config) for
-    `episodes` episodes seeded `seed`, `seed + 1`, ... (one episode per seed, in batches of
-    at most the config's `num_envs` envs) and return the success rate, the mean return
-    (the env's own reward), the task's metrics and, per boolean info key, the fraction of
-    episodes in which it was true at some step (for the cloth, `pinched` is the pinch
-    rate)."""
-    from ..sb3 import make_vec_env
-
+def evaluate_run(run_dir: str, episodes: int = 100, seed: int = HELD_OUT_SEED, deterministic: bool = True) -> dict:
+    """Run a trained run's policy (its model, normalisation statistics and config) for one
+    episode on each of the seeds `seed`, `seed + 1`, ... (`deltahands.training.evaluation`,
+    in batches of at most the config's `num_envs` envs) and return the success rate, the
+    mean return (the env's own reward), the task's metrics and, per boolean info key, the
+    fraction of episodes in which it was true at some step (for the cloth, `pinched` is the
+    pinch rate)."""
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ArgumentError(f"argument `episodes`: expected an integer >= 1, got {episodes!r}")
     cfg, act = load_actor(run_dir, deterministic)
-    entry = tasks.get(cfg["env_id"])
-    n_max = int(cfg.get("num_envs", 64))
-    finals, returns, ever = [], [], {}
-    done_total = 0
-    while done_total < episodes:
-        n = min(n_max, episodes - done_total)
-        venv = make_vec_env(cfg["env_id"], num_envs=n, seed=int(seed) + done_total, **cfg.get("env", {}))
-        obs = venv.reset()
-        ret = np.zeros(n)
-        flags = None
-        alive = np.ones(n, bool)
-        while alive.any():
-            obs, rew, dones, infos = venv.step(act(obs))
-            ret += np.where(alive, rew, 0.0)
-            for i in np.flatnonzero(alive):
-                info = infos[i]
-                if flags is None:
-                    flags = [
-                        k
-                        for k in venv.venv.info_keys
-                        if isinstance(info.get(k), bool) and k not in ("is_success", "physics_error")
-                    ]
-                    ever_ep = np.zeros((n, len(flags)), bool)
-                for j, k in enumerate(flags):
-                    ever_ep[i, j] |= bool(info.get(k, False))
-                if dones[i]:
-                    finals.append({k: v for k, v in info.items() if k != "terminal_observation"})
-                    returns.append(float(ret[i]))
-                    for j, k in enumerate(flags):
-                        ever.setdefault(k, []).append(bool(ever_ep[i, j]))
-                    alive[i] = False
-        venv.close()
-        done_total += n
-    metrics = entry.metrics(finals)
+    r = evaluate_config(act, cfg, int(episodes), int(seed), batch=int(cfg.get("num_envs", 64)))
     return {
         "run_dir": os.path.abspath(run_dir),
         "env_id": cfg["env_id"],
         "hand": cfg.get("env", {}).get("hand"),
         "control": cfg.get("env", {}).get("control"),
-        "episodes": len(finals),
+        "episodes": r.episodes,
         "seed": int(seed),
         "deterministic": bool(deterministic),
-        "success_rate": float(np.mean([bool(f["is_success"]) for f in finals])),
-        "mean_return": float(np.mean(returns)),
-        "metrics": metrics,
-        "ever": {k: float(np.mean(v)) for k, v in ever.items()},
-        "physics_errors": int(sum(bool(f.get("physics_error")) for f in finals)),
+        "success_rate": r.success_rate,
+        "mean_return": float(np.mean(r.returns)),
+        "metrics": r.metrics,
+        "ever": {k: float(np.mean(v)) for k, v in r.ever.items()},
+        "physics_errors": r.physics_errors,
     }

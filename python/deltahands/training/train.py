@@ -22,7 +22,8 @@ import yaml
 from .. import tasks
 from ..errors import ArgumentError, ConfigError
 from . import config as train_config
-from .artifacts import plot_curve, task_metrics, write_summary
+from .artifacts import plot_curve, write_summary
+from .evaluation import evaluate_config, model_actor
 
 
 def load_config(path: str | None = None, overrides: dict | None = None, task: str = "cube") -> dict:
@@ -63,37 +64,6 @@ def _make_env(cfg, seed, num_envs=None):
     from ..sb3 import make_vec_env
 
     return make_vec_env(cfg["env_id"], num_envs=num_envs or cfg["num_envs"], seed=seed, **cfg.get("env", {}))
-
-
-def evaluate(model, cfg, norm, episodes: int, seed: int, deterministic=True, policy=None, detail=False):
-    """Success rate and the task's curve metric over `episodes` episodes on held-out seeds
-    (`deltahands.tasks`: for the cube the mean final pose error, position error plus 0.05 m
-    per rad of yaw error; for the cap the mean final angle in turns; for the cloth the mean
-    final normalised performance). With `detail`, also a dict of every metric of the task.
-    `policy(obs) -> actions` replaces the model when given (baselines)."""
-    n = min(episodes, cfg["num_envs"])
-    venv = _make_env(cfg, seed, n)
-    obs = venv.reset()
-    done_eps, finals = 0, []
-    started = np.ones(n, bool)
-    while done_eps < episodes:
-        if policy is not None:
-            act = policy(obs)
-        else:
-            o = norm.normalize_obs(obs) if norm is not None else obs
-            act, _ = model.predict(o, deterministic=deterministic)
-        obs, _, dones, infos = venv.step(act)
-        for i, d in enumerate(dones):
-            if d and started[i]:
-                finals.append(infos[i])
-                done_eps += 1
-                if done_eps >= episodes:
-                    break
-    venv.close()
-    finals = finals[:episodes]
-    metrics = task_metrics(cfg["env_id"])[2](finals)
-    out = (float(np.mean([f["is_success"] for f in finals])), next(iter(metrics.values())))
-    return out + (metrics,) if detail else out
 
 
 class Interrupted(Exception):
@@ -285,7 +255,8 @@ def _callbacks(run: _Run, callback, stop: dict):
         def _on_step(self):
             if self.num_timesteps >= self.next:
                 self.next += ev["every_timesteps"]
-                s, d = evaluate(self.model, run.cfg, run.venv, ev["episodes_during"], ev["seed"])
+                r = evaluate_config(model_actor(self.model, run.venv), run.cfg, ev["episodes_during"], ev["seed"])
+                s, d = r.success_rate, r.curve_value
                 point = {"timesteps": int(self.num_timesteps), "success_rate": s, run.key: d, "wall_time": run.wall()}
                 run.curve.append(point)
                 self.logger.record("eval/success_rate", s)
@@ -398,7 +369,8 @@ def _finish(run: _Run) -> dict:
     """The final evaluation, the model and statistics, the learning curve and the summary."""
     cfg, model, venv, ev = run.cfg, run.model, run.venv, run.ev
     wall = run.wall()
-    s, d, metrics = evaluate(model, cfg, venv, ev["episodes_final"], ev["seed"], detail=True)
+    r = evaluate_config(model_actor(model, venv), cfg, ev["episodes_final"], ev["seed"])
+    s, d, metrics = r.success_rate, r.curve_value, r.metrics
     run.curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, run.key: d, "wall_time": wall})
     model.save(os.path.join(run.run_dir, "model.zip"))
     venv.save(os.path.join(run.run_dir, "vecnormalize.pkl"))
