@@ -36,7 +36,7 @@ QUIET = lambda *a, **k: None  # noqa: E731
 def smoke(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("smoke"))
     t0 = time.perf_counter()
-    result = run_suite(SMOKE, out, progress=False, log=QUIET)
+    result = run_suite(SMOKE, out, progress=False, log=QUIET, allow_dirty=True)
     assert cli.main(["report", out]) == 0
     elapsed = time.perf_counter() - t0
     print(f"smoke suite and report: {elapsed:.1f} s")
@@ -128,7 +128,7 @@ def test_smoke_suite_report_has_every_cell_and_finite_numbers(smoke):
     assert ra["available"] and ra["samples"] == 16 and 0 <= ra["useful"] <= 16
 
     # A rerun of a complete suite trains nothing.
-    again = run_suite(SMOKE, out, progress=False, log=QUIET)
+    again = run_suite(SMOKE, out, progress=False, log=QUIET, allow_dirty=True)
     assert again["trained"] == [] and len(again["skipped"]) == len(result["trained"])
 
 
@@ -307,3 +307,17 @@ def test_curve_metrics():
     assert steps_to(t, s) == (pytest.approx(150.0), True)
     assert steps_to(t, 0.4 * s) == (300.0, False)
     assert auc(np.array([50.0, 100]), np.array([1.0, 1.0])) == 1.0
+
+
+def test_a_committed_suite_refuses_a_dirty_tree(monkeypatch, tmp_path):
+    from deltahands.errors import ConfigError
+    from deltahands.training import benchmark
+
+    real = benchmark.uncommitted_sources
+    monkeypatch.setattr(benchmark, "uncommitted_sources", lambda path: ["python/deltahands/envs/cube.py"])
+    with pytest.raises(ConfigError, match=r"uncommitted changes: python/deltahands/envs/cube.py.*--allow-dirty"):
+        run_suite(SMOKE, str(tmp_path / "out"), progress=False, log=QUIET)
+    assert not (tmp_path / "out").exists()
+    # A suite outside the checkout is not a committed suite: nothing to check.
+    assert real(str(tmp_path / "elsewhere.yaml")) is None
+    assert isinstance(real(SMOKE), list) or real(SMOKE) is None

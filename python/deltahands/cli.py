@@ -202,6 +202,7 @@ def _benchmark(args) -> int:
         spaces=args.spaces,
         progress=not args.no_progress,
         random_actions=not args.no_random_actions,
+        allow_dirty=args.allow_dirty,
     )
     print(
         f"trained {len(r['trained'])} runs, {len(r['skipped'])} were finished before, {len(r['failed'])} failed; "
@@ -417,6 +418,12 @@ def _add_benchmark(sub, task_names) -> None:
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.add_argument("--no-random-actions", action="store_true", help="skip the training-free random-action measure")
     b.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    b.add_argument(
+        "--allow-dirty",
+        action="store_true",
+        help="run a committed suite from a tree with uncommitted changes to crates/, python/ or its configs "
+        "(an experiment: its runs are marked dirty in the report)",
+    )
     b.set_defaults(func=_benchmark)
 
 

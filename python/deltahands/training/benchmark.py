@@ -372,6 +372,36 @@ def git_commit(path: str | None = None) -> dict:
     return _LOADED[here]
 
 
+def uncommitted_sources(suite_path: str) -> list[str] | None:
+    """The files with uncommitted changes that a run of the suite at `suite_path` depends on
+    (the Rust crates, the Python package, the suite and the training configs), when the
+    suite is a file tracked by the git checkout holding this package; None when it is not
+    (a suite of your own, or an installed package: there is no commit to name)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        root = subprocess.run(
+            ["git", "rev-parse", "--show-toplevel"], cwd=here, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        suite = os.path.relpath(os.path.realpath(suite_path), os.path.realpath(root))
+        tracked = subprocess.run(
+            ["git", "ls-files", "--error-unmatch", suite], cwd=root, capture_output=True, text=True, timeout=10
+        )
+        if suite.startswith("..") or tracked.returncode != 0:
+            return None
+        paths = ["crates", "python", suite, "training/configs"]
+        out = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", *paths],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return [line[3:] for line in out.splitlines() if line.strip()]
+
+
 def _git_commit(here: str) -> dict:
     try:
         commit = subprocess.run(
@@ -589,7 +619,14 @@ def _measured(path: str, ra: dict, cfg: dict) -> bool:
 
 
 def run_suite(
-    suite_path: str, out: str, tasks=None, progress: bool = True, random_actions: bool = True, log=print, spaces=None
+    suite_path: str,
+    out: str,
+    tasks=None,
+    progress: bool = True,
+    random_actions: bool = True,
+    log=print,
+    spaces=None,
+    allow_dirty: bool = False,
 ) -> dict:
     """Run every unfinished run of the suite into `out` (see the module docstring), only
     those of `tasks` and `spaces` (action-space row names) when given: two processes given
@@ -600,6 +637,13 @@ def run_suite(
 
     torch.set_num_threads(1)
     suite = load_suite(suite_path)
+    changed = uncommitted_sources(suite["_path"])
+    if changed and not allow_dirty:
+        raise ConfigError(
+            f"suite {suite['name']!r} is a committed suite and these files it depends on have uncommitted changes: "
+            f"{', '.join(changed[:10])}{' ...' if len(changed) > 10 else ''}; commit them (every published run names "
+            "its commit), or pass --allow-dirty for an experiment (its runs are marked dirty in the report)"
+        )
     p = plan(suite, out, tasks, spaces)
     _write_suite(suite, out)
     for task, why in p.skipped.items():

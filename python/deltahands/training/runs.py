@@ -20,7 +20,10 @@ def _one_env(cfg):
 
 
 def load_run(run_dir: str):
-    """The trained model and the VecNormalize statistics (with a fresh one-env venv)."""
+    """SB3's trained model and VecNormalize statistics (with a fresh one-env venv), from
+    `model.zip` and `vecnormalize.pkl`: both are unpickled, which runs code from the files,
+    so only for runs you made or trust (continuing to train one in SB3, converting one).
+    Evaluating and replaying use `load_actor`, which loads no pickle."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -33,10 +36,27 @@ def load_run(run_dir: str):
     return cfg, model, norm
 
 
+def read_config(run_dir: str) -> dict:
+    """A run directory's `config.yaml`, read safely (YAML without tags: no code)."""
+    path = os.path.join(run_dir, "config.yaml")
+    if not os.path.isfile(path):
+        raise ArgumentError(f"argument `run_dir`: {run_dir!r} holds no config.yaml (not a run directory)")
+    with open(path) as f:
+        cfg = yaml.safe_load(f)
+    if not isinstance(cfg, dict) or "env_id" not in cfg:
+        raise ArgumentError(f"argument `run_dir`: {run_dir!r}: config.yaml is not a training config")
+    return cfg
+
+
 def load_actor(run_dir: str, deterministic: bool = True):
     """The config and the policy ``act(obs (n, d)) -> actions (n, k)`` of a finished run of
-    either backend: SB3's model and normalisation statistics, or, when ``summary.json`` says
-    ``backend: rllib``, the RLlib checkpoint (`deltahands.rllib.load_policy`)."""
+    either backend, loading no pickle: the SB3 backend's `policy.safetensors` and
+    `policy.json` (`deltahands.training.policy_files`), or, when ``summary.json`` says
+    ``backend: rllib``, the RLlib checkpoint (`deltahands.training.rllib.load_policy`). A run
+    with only SB3's pickled `model.zip` is refused (loading a pickle runs code from the
+    file); `python -m deltahands.tools.convert_run RUN_DIR` converts a run you trust."""
+    from . import policy_files
+
     summary = os.path.join(run_dir, "summary.json")
     if os.path.isfile(summary):
         with open(summary) as f:
@@ -46,13 +66,18 @@ def load_actor(run_dir: str, deterministic: bool = True):
 
             cfg, policy = load_policy(run_dir)
             return cfg, lambda obs: policy(obs, deterministic=deterministic)
-    if not os.path.isfile(os.path.join(run_dir, "model.zip")):
+    cfg = read_config(run_dir)
+    if policy_files.has_policy(run_dir):
+        return cfg, policy_files.load_actor(run_dir, deterministic)
+    if os.path.isfile(os.path.join(run_dir, "model.zip")):
         raise ArgumentError(
-            f"argument `run_dir`: {run_dir!r} holds no trained model (model.zip; an unfinished run has only "
-            "checkpoint/)"
+            f"argument `run_dir`: {run_dir!r} holds only SB3's model.zip, which is loaded by unpickling (it can run "
+            "code); if you trust it, convert it once: python -m deltahands.tools.convert_run RUN_DIR"
         )
-    cfg, model, norm = load_run(run_dir)
-    return cfg, lambda obs: model.predict(norm.normalize_obs(obs), deterministic=deterministic)[0]
+    raise ArgumentError(
+        f"argument `run_dir`: {run_dir!r} holds no trained policy (policy.safetensors; an unfinished run has only "
+        "checkpoint/)"
+    )
 
 
 def evaluate_run(run_dir: str, episodes: int = 100, seed: int = HELD_OUT_SEED, deterministic: bool = True) -> dict:

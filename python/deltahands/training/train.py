@@ -22,6 +22,7 @@ import yaml
 from .. import tasks
 from ..errors import ArgumentError, ConfigError
 from . import config as train_config
+from . import policy_files
 from .artifacts import plot_curve, write_summary
 from .evaluation import evaluate_config, model_actor
 
@@ -374,6 +375,7 @@ def _finish(run: _Run) -> dict:
     run.curve.append({"timesteps": int(model.num_timesteps), "success_rate": s, run.key: d, "wall_time": wall})
     model.save(os.path.join(run.run_dir, "model.zip"))
     venv.save(os.path.join(run.run_dir, "vecnormalize.pkl"))
+    policy_files.save_policy(run.run_dir, model, venv)
     with open(os.path.join(run.run_dir, "eval.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(run.curve[0]))
         w.writeheader()
