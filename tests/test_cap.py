@@ -21,7 +21,11 @@ def test_circle_synergy_drives_the_gait():
 
 def test_doing_nothing_does_not_turn_the_cap():
     env = gym.make_vec(
-        "DeltaHands/CapTwist-v0", num_envs=8, vectorization_mode="vector_entry_point", max_episode_steps=100
+        "DeltaHands/CapTwist-v0",
+        num_envs=8,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=100,
+        autoreset_mode="same_step",
     )
     obs, _ = env.reset(seed=3)
     m = env.unwrapped.hand.num_actuators

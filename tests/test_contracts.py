@@ -90,7 +90,9 @@ def test_native_vector_env_equals_sync_vector_env_in_every_autoreset_mode(env_id
 
 def test_a_termination_on_the_last_step_is_also_a_truncation():
     env_id, n, limit = "DeltaHands/CubeReposition-v0", 16, 5
-    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=limit)
+    native = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=limit, autoreset_mode="same_step"
+    )
     sync = SyncVectorEnv(
         [lambda: gym.make(env_id, max_episode_steps=limit) for _ in range(n)], autoreset_mode=AutoresetMode.SAME_STEP
     )

@@ -55,7 +55,9 @@ def test_vector_env_equals_sync_vector_env_of_single_envs(env_id, hand):
     n = 3
     # A short time limit, so that every task ends episodes within the rollout.
     kw = dict(hand=hand, max_episode_steps=25)
-    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=2, **kw)
+    native = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", num_threads=2, autoreset_mode="same_step", **kw
+    )
     assert native.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     sync = SyncVectorEnv([lambda: gym.make(env_id, **kw) for _ in range(n)], autoreset_mode=AutoresetMode.SAME_STEP)
     a = _rollout_vec(native, 60, np.random.default_rng(0))
@@ -191,7 +193,7 @@ def test_a_failed_reset_changes_nothing_and_step_still_needs_a_reset(env_id):
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_physics_error_truncates_one_episode(env_id):
-    env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
+    env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", autoreset_mode="same_step")
     env.reset(seed=0)
     env.unwrapped.inject_fault(1)
     obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape))
@@ -224,7 +226,7 @@ def test_single_env_takes_a_positional_config_dict(env_id):
     assert cls({"hand": "paper-5"}, hand="paper-12").hand.num_actuators == 12  # keywords win
     with pytest.raises(dh.ArgumentError, match="argument `config`"):
         cls("paper-5")
-    with pytest.raises(dh.ArgumentError, match="unknown keyword argument"):
+    with pytest.raises(dh.ArgumentError, match="unexpected keyword argument"):
         cls({"hands": "paper-5"})
 
 

@@ -8,7 +8,9 @@ from deltahands.policies import CubeScriptedPolicy, evaluate_cube_scripted
 
 
 def test_do_nothing_succeeds_in_at_most_5_percent():
-    env = gym.make_vec("DeltaHands/CubeReposition-v0", num_envs=25, vectorization_mode="vector_entry_point")
+    env = gym.make_vec(
+        "DeltaHands/CubeReposition-v0", num_envs=25, vectorization_mode="vector_entry_point", autoreset_mode="same_step"
+    )
     obs, _ = env.reset(seed=100)
     m = env.unwrapped.hand.num_actuators
     hold = (obs[:, :m] / 0.02 * 2 - 1).astype(np.float32)  # keep the reset grasp

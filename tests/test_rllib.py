@@ -264,7 +264,9 @@ def test_train_command_on_the_cluster(cluster, tmp_path, capsys):
     assert len(enjoy(str(run), episodes=1)) > 10  # the replay reads the RLlib run too
     # `deltahands evaluate` too: the first episode of each of 4 envs seeded 7 to 10.
     r = evaluate_run(str(run), episodes=4, seed=7)
-    env = gym.make_vec(cfg["env_id"], num_envs=4, vectorization_mode="vector_entry_point", **cfg["env"])
+    env = gym.make_vec(
+        cfg["env_id"], num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **cfg["env"]
+    )
     obs, _ = env.reset(seed=7)
     finals, alive = [None] * 4, np.ones(4, bool)
     while alive.any():

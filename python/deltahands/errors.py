@@ -23,6 +23,11 @@ class ArgumentError(DeltaHandsError, ValueError):
     """A call argument has the wrong shape, dtype, a non-finite value or is out of range."""
 
 
+class UnknownArgumentError(ArgumentError, TypeError):
+    """An unknown keyword argument; also a `TypeError`, as Python raises for one, so that
+    clients that probe optional arguments (torchrl's `GymEnv`) drop it and go on."""
+
+
 class MissingExtraError(DeltaHandsError, ImportError):
     """A feature needs an optional extra that is not installed; the message says which."""
 
@@ -48,6 +53,7 @@ __all__ = [
     "ConfigError",
     "UnknownNameError",
     "ArgumentError",
+    "UnknownArgumentError",
     "ClosedEnvironmentError",
     "InternalError",
     "MissingExtraError",

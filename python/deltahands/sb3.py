@@ -102,6 +102,12 @@ def make_vec_env(env_id: str, num_envs: int, seed: int | None = None, **kwargs) 
     are the env's arguments (`hand=`, `control=`, `num_threads=`, ...)."""
     if not isinstance(env_id, str) or not env_id.startswith("DeltaHands/"):
         raise ArgumentError(f"argument `env_id`: expected a DeltaHands env id, got {env_id!r}")
+    if kwargs.get("autoreset_mode", "same_step") not in ("same_step", gym.vector.AutoresetMode.SAME_STEP):
+        raise ArgumentError(
+            f"argument `autoreset_mode`: SB3's VecEnv resets in the step that ends an episode (same-step); got "
+            f"{kwargs['autoreset_mode']!r}"
+        )
+    kwargs["autoreset_mode"] = gym.vector.AutoresetMode.SAME_STEP
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
     out = DeltaHandsVecEnv(venv)
     if seed is not None:

@@ -309,11 +309,11 @@ def _autoreset_mode(mode) -> AutoresetMode:
 
 class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
     """Many worlds of a task stepped in parallel in Rust, with Gymnasium's autoreset modes
-    (same-step by default)."""
+    (next-step by default, as Gymnasium 1.x's own vector envs)."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs):
+    def __init__(self, num_envs: int = 1, autoreset_mode=AutoresetMode.NEXT_STEP, **kwargs):
         self.num_envs = check_num_envs(num_envs)
         mode = _autoreset_mode(autoreset_mode)
         self._build(self.num_envs, kwargs)

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from ..errors import ArgumentError
+from ..errors import ArgumentError, UnknownArgumentError
 from ..hands import resolve_hand
 
 CONTROLS = ("actuators", "fingertips", "synergy:<name>")
@@ -51,8 +51,12 @@ def check_render_mode(render_mode, allowed=(None, "rgb_array")):
 
 def reject_unknown(kwargs: dict, allowed):
     if kwargs:
-        names = ", ".join(sorted(kwargs))
-        raise ArgumentError(f"unknown keyword argument(s) {names}; allowed: {', '.join(sorted(allowed))}")
+        # Python's own wording for a TypeError of this kind, which probing clients match
+        # (torchrl's GymEnv drops an optional `frameskip` on "unexpected keyword argument 'frameskip'").
+        names = sorted(kwargs)
+        what = f"an unexpected keyword argument {names[0]!r}" if len(names) == 1 else "unexpected keyword arguments "
+        what += "" if len(names) == 1 else ", ".join(repr(n) for n in names)
+        raise UnknownArgumentError(f"got {what}; allowed: {', '.join(sorted(allowed))}")
 
 
 def as_actions(actions, shape) -> np.ndarray:

@@ -93,10 +93,10 @@ DOC = """
     - `num_threads` (single env: 1; vector env: all cores), `render_mode` (None or
       `"rgb_array"`: a 480 x 480 image of the palm, the Delta links drawn from the kinematics,
       the tips, the table, the cube and the goal as a green wireframe).
-    Unknown arguments raise `ArgumentError`. The vector env also takes `num_envs` and
-    `autoreset_mode` (`gymnasium.vector.AutoresetMode` or its string value; default
-    same-step). The state API, pickling and Gymnasium's autoreset modes are described in
-    `docs/other-libraries.md`.
+    Unknown arguments raise `UnknownArgumentError` (an `ArgumentError` and a `TypeError`). The
+    vector env also takes `num_envs` and `autoreset_mode` (`gymnasium.vector.AutoresetMode` or
+    its string value; default next-step, as Gymnasium 1.x's own vector envs). The state API,
+    pickling and Gymnasium's autoreset modes are described in `docs/other-libraries.md`.
 
     ## Version History
     - v0: first version.
@@ -130,6 +130,14 @@ DOC = """
       and `env.spec.max_episode_steps` reports the env's limit. `gymnasium.make(id,
       max_episode_steps=N)` is now Gymnasium's `TimeLimit` above the env's own limit (it can
       only shorten episodes); `task_config={"max_episode_steps": N}` sets the env's own.
+    - v0, 2026-12-24, later (same id, dynamics unchanged): the vector env's default
+      `autoreset_mode` is next-step, as Gymnasium 1.x's own vector envs (it was same-step),
+      so Gymnasium's vector wrappers and CleanRL-style loops work on the default
+      `gym.make_vec`; same-step and disabled stay selectable. No version bump: the single
+      env, the SB3 `VecEnv` (always same-step), every reward, termination and trained
+      result are unchanged, and code written for same-step that reads `final_obs` fails
+      loudly (the key is absent) rather than silently. An unknown keyword argument raises
+      `UnknownArgumentError`, also a `TypeError` worded as Python's own.
 """
 
 

@@ -65,7 +65,13 @@ def soak_task(
     segment = lines[-1]["segment"] + 1 if lines else 0  # one per process (a resumed run)
     if total >= steps:
         return lines
-    env = gym.make_vec(entry.id, num_envs=num_envs, vectorization_mode="vector_entry_point", num_threads=num_threads)
+    env = gym.make_vec(
+        entry.id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        num_threads=num_threads,
+        autoreset_mode="same_step",
+    )
     rng = np.random.default_rng(seed + len(lines))
     env.reset(seed=seed + 1000 * len(lines))
     shape = env.action_space.shape

@@ -474,6 +474,8 @@ def random_action_measure(
     desc, test = entry.useful_state
     kw = dict(env_kwargs)
     kw["action_mode"] = "absolute"
+    # Same-step: an env's ended episode is counted at its end (`alive`), as the measure was defined.
+    kw["autoreset_mode"] = "same_step"
     venv = gym.make_vec(env_id, num_envs=int(samples), vectorization_mode="vector_entry_point", **kw)
     try:
         obs, _ = venv.reset(seed=int(seed))
