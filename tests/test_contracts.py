@@ -182,8 +182,11 @@ def test_sb3_renders_and_records_video(tmp_path):
 @pytest.mark.parametrize("hand", ["paper-12", "paper-9", "paper-5"])
 def test_set_state_of_get_state_continues_identically(env_id, hand):
     rng = np.random.default_rng(abs(hash((env_id, hand))) % 2**32)
-    env = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", hand=hand, max_episode_steps=15)
-    twin = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", hand=hand, max_episode_steps=15)
+    # Same-step: a state taken after the step that ends an episode is the next one's first
+    # (in next-step mode it is the ended episode's last, and the pending reset is the env's).
+    kw = dict(vectorization_mode="vector_entry_point", hand=hand, max_episode_steps=15, autoreset_mode="same_step")
+    env = gym.make_vec(env_id, num_envs=2, **kw)
+    twin = gym.make_vec(env_id, num_envs=2, **kw)
     env.reset(seed=int(rng.integers(1000)))
     twin.reset(seed=int(rng.integers(1000)))
     for _ in range(int(rng.integers(1, 20))):

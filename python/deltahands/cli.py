@@ -54,7 +54,31 @@ def _characterize(args) -> int:
     return 0
 
 
+def _steps(text: str) -> int:
+    """An env-step count as people type it: 100000, 1e5, 100_000 (an integer >= 1)."""
+    try:
+        v = float(text.replace("_", "")) if any(c in text for c in "eE.") else int(text.replace("_", ""))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer >= 1 (1000000, 1e6 or 1_000_000), got {text!r}"
+        ) from None
+    if v != int(v) or v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1 (1000000, 1e6 or 1_000_000), got {text!r}")
+    return int(v)
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text.replace("_", ""))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v
+
+
 def _train(args) -> int:
+    from .hands import hand_label
     from .training.train import Interrupted, load_config, train
 
     if args.backend != "rllib" and (args.address is not None or args.num_env_runners != 0):
@@ -77,7 +101,14 @@ def _train(args) -> int:
             f"{cfg['total_timesteps']} env steps"
         )
         try:
-            s = train(cfg, args.resume, progress_bar=not args.no_progress, resume=True, log=print)
+            s = train(
+                cfg,
+                args.resume,
+                progress_bar=not args.no_progress,
+                resume=True,
+                log=print,
+                keep_checkpoint=args.keep_checkpoint,
+            )
         except Interrupted as e:
             print(f"deltahands train: {e}")
             return 130
@@ -87,7 +118,7 @@ def _train(args) -> int:
         overrides["env.hand"] = args.hand
     if args.control:
         overrides["env.control"] = args.control
-    if args.timesteps:
+    if args.timesteps is not None:
         overrides["total_timesteps"] = args.timesteps
     if args.seed is not None:
         overrides["seed"] = args.seed
@@ -101,7 +132,7 @@ def _train(args) -> int:
     cfg = load_config(args.config, overrides, task=args.task)
     suffix = "-rllib" if args.backend == "rllib" else ""
     env, control = cfg["env"], cfg["env"]["control"].replace(":", "_")
-    name = f"{cfg['env_id'].split('/')[-1]}-{env['hand']}-{control}-s{cfg['seed']}{suffix}"
+    name = f"{cfg['env_id'].split('/')[-1]}-{hand_label(env['hand'])}-{control}-s{cfg['seed']}{suffix}"
     run_dir = args.run_dir or os.path.join("runs", name)
     print(
         f"training PPO on {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}) for "
@@ -110,12 +141,24 @@ def _train(args) -> int:
     if args.backend == "rllib":  # Ray RLlib (docs/rllib.md)
         from .training import rllib
 
+        if os.path.isfile(os.path.join(run_dir, "summary.json")) and not args.force:
+            raise SystemExit(
+                f"deltahands train: {run_dir!r} holds a finished run (summary.json); pass --force to replace it"
+            )
+
         s = rllib.train(
             cfg, run_dir, address=args.address, num_env_runners=args.num_env_runners, progress_bar=not args.no_progress
         )
         return _report_training(cfg, run_dir, s)
     try:
-        s = train(cfg, run_dir, progress_bar=not args.no_progress, log=print)
+        s = train(
+            cfg,
+            run_dir,
+            progress_bar=not args.no_progress,
+            log=print,
+            force=args.force,
+            keep_checkpoint=args.keep_checkpoint,
+        )
     except Interrupted as e:
         print(f"deltahands train: {e}")
         return 130
@@ -138,6 +181,7 @@ def _report_training(cfg, run_dir, s) -> int:
 def _evaluate(args) -> int:
     import json
 
+    from . import tasks
     from .training.runs import evaluate_run
 
     r = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=not args.stochastic)
@@ -148,8 +192,10 @@ def _evaluate(args) -> int:
         f"{r['env_id']} ({r['hand']}, {r['control']}), {r['episodes']} episodes seeded {r['seed']} to "
         f"{r['seed'] + r['episodes'] - 1}, {'deterministic' if r['deterministic'] else 'stochastic'} policy"
     )
+    entry = tasks.get(r["env_id"])
     print(f"success rate: {100 * r['success_rate']:.1f}%, mean return {r['mean_return']:.2f}")
-    print("metrics: " + ", ".join(f"{k} {v:.4g}" for k, v in r["metrics"].items()))
+    # The task's own line, as deltahands train prints it (mm and degrees; --json keeps SI).
+    print(entry.describe(entry.summary(r["metrics"])))
     if r["ever"]:
         print(
             "episodes in which a flag was ever true: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["ever"].items())
@@ -266,7 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
     from . import tasks
 
     task_names = tasks.names()
+    from . import __version__
+
     p = argparse.ArgumentParser(prog="deltahands", description="DeltaHands gym tools")
+    p.add_argument("--version", action="version", version=f"deltahands {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     _add_workspace(sub)
     _add_characterize(sub)
@@ -292,7 +341,11 @@ def _add_workspace(sub) -> None:
 
 def _add_characterize(sub) -> None:
     c = sub.add_parser("characterize", help="run the paper's characterisation experiments in simulation")
-    c.add_argument("experiment", choices=["forces", "kinematics", "workspace"])
+    c.add_argument(
+        "experiment",
+        choices=["forces", "kinematics", "workspace"],
+        help="forces (normal, lateral, buckling), kinematics (tracking under load) or workspace (its extents)",
+    )
     c.add_argument(
         "--hand",
         default=DEFAULT_HAND,
@@ -316,8 +369,18 @@ def _add_train(sub, task_names) -> None:
     t.add_argument("--config", help="YAML config (default: the shipped config of --task)")
     t.add_argument("--hand", help="override env.hand (preset or TOML path)")
     t.add_argument("--control", help="override env.control (actuators, fingertips, synergy:<name>)")
-    t.add_argument("--timesteps", type=int, help="override total_timesteps")
-    t.add_argument("--seed", type=int, help="override seed")
+    t.add_argument(
+        "--timesteps", type=_steps, help="override total_timesteps: an integer >= 1 (1000000, 1e6 and 1_000_000 alike)"
+    )
+    t.add_argument("--seed", type=_seed, help="override seed (an integer >= 0)")
+    t.add_argument(
+        "--force", action="store_true", help="replace a finished run in the run directory (its files are removed)"
+    )
+    t.add_argument(
+        "--keep-checkpoint",
+        action="store_true",
+        help="keep checkpoint/ after the final model is written (default: removed)",
+    )
     t.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="override any config key, e.g. ppo.learning_rate=1e-4"
     )
@@ -354,7 +417,7 @@ def _add_evaluate(sub) -> None:
         "evaluate",
         help="run a trained policy on seeded held-out episodes and print its success rate, return and metrics",
     )
-    v.add_argument("run_dir")
+    v.add_argument("run_dir", help="a run directory of deltahands train or of a benchmark run")
     v.add_argument("--episodes", type=int, default=100, help="episodes, one per seed (default 100)")
     v.add_argument(
         "--seed",
@@ -371,14 +434,16 @@ def _add_datasets(sub, task_names) -> None:
     ds = sub.add_parser("datasets", help="demonstration datasets (Minari) of the scripted policies")
     dsub = ds.add_subparsers(dest="datasets_command", required=True)
     rec = dsub.add_parser("record", help="record scripted episodes in a task's action space")
-    rec.add_argument("--task", default="cube", choices=task_names)
+    rec.add_argument(
+        "--task", default="cube", choices=task_names, help="the task whose scripted policy records (default cube)"
+    )
     rec.add_argument("--hand", default=DEFAULT_HAND, help=f"preset name or TOML path (default {DEFAULT_HAND})")
     rec.add_argument(
         "--control",
         default="actuators",
         help="actuators or synergy:<name> (the scripted targets are fitted by the latent)",
     )
-    rec.add_argument("--episodes", type=int, default=100)
+    rec.add_argument("--episodes", type=int, default=100, help="episodes to record, one per seed (default 100)")
     rec.add_argument(
         "--out",
         default="datasets",
@@ -394,7 +459,7 @@ def _add_datasets(sub, task_names) -> None:
     rec.add_argument(
         "--config", help="training config whose env arguments the demos use (default: the task's shipped config)"
     )
-    rec.add_argument("--no-progress", action="store_true")
+    rec.add_argument("--no-progress", action="store_true", help="no progress bar")
     rec.set_defaults(func=_datasets)
 
 
@@ -429,7 +494,7 @@ def _add_benchmark(sub, task_names) -> None:
 
 def _add_report(sub) -> None:
     r = sub.add_parser("report", help="the Markdown table and PNG figures of a benchmark results directory")
-    r.add_argument("results_dir")
+    r.add_argument("results_dir", help="a results directory of deltahands benchmark")
     r.add_argument("--out", help="output directory (default RESULTS_DIR/report)")
     r.set_defaults(func=_report)
 
@@ -449,7 +514,7 @@ def _add_grasp(sub) -> None:
     g.add_argument(
         "--samples", type=int, default=20_000, help="grasps per object and hand (default 20000, the paper's)"
     )
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--seed", type=int, default=0, help="seed of the grasp sampling (default 0)")
     g.add_argument(
         "--actuator-range",
         type=float,
@@ -464,11 +529,11 @@ def _add_grasp(sub) -> None:
 
 def _add_enjoy(sub) -> None:
     e = sub.add_parser("enjoy", help="replay a trained policy, optionally to a GIF or MP4")
-    e.add_argument("run_dir")
-    e.add_argument("--episodes", type=int, default=3)
+    e.add_argument("run_dir", help="a run directory of deltahands train or of a benchmark run")
+    e.add_argument("--episodes", type=int, default=3, help="episodes to replay (default 3)")
     e.add_argument("--gif", help="write the frames to this GIF")
     e.add_argument("--mp4", help="write the frames to this MP4 (needs imageio[ffmpeg])")
-    e.add_argument("--seed", type=int, default=2_000_000)
+    e.add_argument("--seed", type=int, default=2_000_000, help="seed of the first episode (default 2000000)")
     e.set_defaults(func=_enjoy)
 
 

@@ -12,6 +12,26 @@ from .errors import ArgumentError
 DEFAULT_HAND = "paper-9"
 
 
+def hand_label(hand) -> str:
+    """A short name for a hand, safe in folder names and dataset ids: a preset's name
+    (`paper-9`), or for any other hand (a TOML path, TOML text, a `HandSpec`) its file's stem
+    or spec name, sanitised, and 8 hex digits of the SHA-256 of its TOML, so two different
+    hands never share a name (`myhand-3f2a9c1e`)."""
+    import hashlib
+    import re
+
+    if isinstance(hand, str) and hand in HandSpec.presets():
+        return hand
+    spec = resolve_hand(hand)
+    if spec.name in HandSpec.presets() and HandSpec.preset(spec.name).to_toml() == spec.to_toml():
+        return spec.name
+    stem = spec.name
+    if isinstance(hand, (str, os.PathLike)) and str(hand).endswith(".toml") and "\n" not in str(hand):
+        stem = os.path.splitext(os.path.basename(str(hand)))[0]
+    stem = re.sub(r"[^a-z0-9_]+", "_", stem.lower()).strip("_")[:32] or "hand"
+    return f"{stem}-{hashlib.sha256(spec.to_toml().encode()).hexdigest()[:8]}"
+
+
 def resolve_hand(hand) -> HandSpec:
     """A ``HandSpec`` from a spec, a preset name, TOML text, or the path of a TOML file."""
     if isinstance(hand, HandSpec):

@@ -166,7 +166,9 @@ def _summary(m):
 
 def _describe(s):
     return (
-        f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error {s['final_yaw_error_rad']:.3f} rad"
+        f"final goal distance: {1e3 * s['final_goal_distance_m']:.1f} mm, yaw error "
+        f"{np.degrees(s['final_yaw_error_rad']):.1f} deg; pose error (the learning curve's, position plus 5 mm "
+        f"per 0.1 rad of yaw) {1e3 * s['final_pose_error_m']:.1f} mm"
     )
 
 

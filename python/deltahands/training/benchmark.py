@@ -208,11 +208,20 @@ def load_suite(path: str) -> dict:
 
 
 def space_name(s: dict) -> str:
-    """An action space's row name: its `name`, else the hand for actuators, else the control."""
+    """An action space's row name: its `name`, else the hand for actuators (a TOML hand by its
+    `deltahands.hands.hand_label`: its stem and a short hash), else the control."""
     if s.get("name"):
         return str(s["name"])
     control = s.get("control", "actuators")
-    return str(s.get("hand")) if control == "actuators" else str(control)
+    if control != "actuators":
+        return str(control)
+    from ..hands import hand_label
+
+    hand = s.get("hand")
+    try:
+        return hand_label(hand) if hand is not None else "None"
+    except Exception:  # an invalid hand: the plan's own check names it
+        return str(hand)
 
 
 def _config_text(entry: dict, suite_path: str) -> str | None:

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import policies, tasks
 from ..errors import ArgumentError
-from ..hands import DEFAULT_HAND
+from ..hands import DEFAULT_HAND, hand_label
 
 #: The delta mode's step of a normalised target per unit action (crates/deltahands-sim
 #: control.rs DELTA_SCALE).
@@ -142,10 +142,12 @@ def _minari():
     return minari
 
 
-def dataset_name(task: str, hand: str, control: str) -> str:
-    """The Minari id of a task's scripted demonstrations (`deltahands/cloth-paper-9-actuators-v0`)."""
+def dataset_name(task: str, hand, control: str) -> str:
+    """The Minari id of a task's scripted demonstrations (`deltahands/cloth-paper-9-actuators-v0`);
+    a hand that is not a preset is named by `deltahands.hands.hand_label` (its stem and a
+    short hash of its TOML)."""
     slug = lambda s: str(s).replace(":", "_").replace("/", "_").replace(" ", "_")
-    return f"deltahands/{slug(task)}-{slug(hand)}-{slug(control)}-v0"
+    return f"deltahands/{slug(task)}-{hand_label(hand)}-{slug(control)}-v0"
 
 
 def _env_kwargs(task: str, hand: str, control: str, env_kwargs: dict | None):
@@ -201,9 +203,10 @@ def record(
     name = dataset_id or dataset_name(entry.name, hand, control)
     summary = {
         "task": entry.name,
-        "hand": hand,
+        "hand": _as_text(hand),
+        "hand_label": hand_label(hand),
         "control": control,
-        "env_kwargs": kw,
+        "env_kwargs": {**kw, "hand": _as_text(kw["hand"])},
         "episodes": int(episodes),
         "noise": float(noise),
         "first_seed": int(seed),
@@ -217,6 +220,11 @@ def record(
     summary["path"] = _write_dataset(minari, os.path.abspath(out), name, buffers, env, summary)
     env.close()
     return summary
+
+
+def _as_text(hand):
+    """A hand as JSON can hold it: a preset name or path as given, a `HandSpec` as its TOML."""
+    return hand if isinstance(hand, str) else (os.fspath(hand) if isinstance(hand, os.PathLike) else hand.to_toml())
 
 
 def _record_episode(env, teacher, ep: int, seed: int, rng, noise: float):
@@ -259,6 +267,8 @@ def _write_dataset(minari, root: str, name: str, buffers, env, summary: dict) ->
     """Write the episodes as Minari dataset `name` under the datasets root `root` (replacing
     one of that name) with the summary beside it; return its folder."""
     os.makedirs(root, exist_ok=True)
+    path = os.path.join(root, *name.split("/"))
+    existed = os.path.exists(path)
     old = os.environ.get("MINARI_DATASETS_PATH")
     os.environ["MINARI_DATASETS_PATH"] = root
     try:
@@ -275,12 +285,18 @@ def _write_dataset(minari, root: str, name: str, buffers, env, summary: dict) ->
             code_permalink="https://example.invalid/deltahands-gym",
             description=json.dumps(summary),
         )
+    except BaseException:
+        # A failed write leaves no half-made dataset (a folder Minari would refuse to list).
+        if not existed and os.path.isdir(path):
+            import shutil
+
+            shutil.rmtree(path, ignore_errors=True)
+        raise
     finally:
         if old is None:
             os.environ.pop("MINARI_DATASETS_PATH", None)
         else:
             os.environ["MINARI_DATASETS_PATH"] = old
-    path = os.path.join(root, *name.split("/"))
     with open(os.path.join(path, "deltahands.json"), "w") as f:
         json.dump(summary, f, indent=2)
     return path

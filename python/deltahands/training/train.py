@@ -127,15 +127,52 @@ class _Run:
         return self.wall0 + time.time() - self.t0
 
 
-def _start_run_dir(run: _Run) -> None:
-    """The run directory: its config for a new run, its checkpoint for a resumed one."""
-    os.makedirs(run.run_dir, exist_ok=True)
+#: What a run writes into its directory; `force` removes these and nothing else.
+RUN_FILES = (
+    "config.yaml",
+    "summary.json",
+    "eval.csv",
+    "progress.csv",
+    "learning_curve.png",
+    "model.zip",
+    "vecnormalize.pkl",
+    "policy.safetensors",
+    "policy.json",
+    "checkpoint",
+    "demos",
+)
+
+
+def _start_run_dir(run: _Run, force: bool) -> None:
+    """The run directory: its config for a new run, its checkpoint for a resumed one. A
+    finished run (its summary.json) is never overwritten without `force`, nor an unfinished
+    one (its checkpoint) started over."""
+    import glob
+    import shutil
+
+    d = run.run_dir
+    finished = os.path.isfile(os.path.join(d, "summary.json"))
+    unfinished = os.path.isfile(os.path.join(run.ckpt_dir, "state.pkl"))
     if run.resume:
-        if not os.path.isfile(os.path.join(run.ckpt_dir, "state.pkl")):
+        if finished:
             raise ArgumentError(
-                f"argument `resume`: {run.run_dir!r} has no checkpoint to resume (checkpoint/state.pkl)"
+                f"argument `resume`: {d!r} is a finished run (summary.json); there is nothing to resume"
             )
-    else:
+        if not unfinished:
+            raise ArgumentError(f"argument `resume`: {d!r} has no checkpoint to resume (checkpoint/state.pkl)")
+    elif (finished or unfinished) and not force:
+        what = "a finished run (summary.json)" if finished else "an unfinished run (checkpoint/)"
+        hint = "" if finished else f"; continue it with `deltahands train --resume {d}`"
+        raise ArgumentError(f"argument `run_dir`: {d!r} holds {what}; pass --force (force=True) to replace it{hint}")
+    elif force:
+        for name in RUN_FILES + tuple(os.path.basename(p) for p in glob.glob(os.path.join(d, "events.out.tfevents.*"))):
+            path = os.path.join(d, name)
+            if os.path.isdir(path):
+                shutil.rmtree(path)
+            elif os.path.exists(path):
+                os.remove(path)
+    os.makedirs(d, exist_ok=True)
+    if not run.resume:
         with open(os.path.join(run.run_dir, "config.yaml"), "w") as f:
             yaml.safe_dump(run.cfg, f)
 
@@ -398,7 +435,15 @@ def _finish(run: _Run) -> dict:
 
 
 def train(
-    cfg: dict, run_dir: str, progress_bar: bool = True, verbose: int = 0, callback=None, resume: bool = False, log=None
+    cfg: dict,
+    run_dir: str,
+    progress_bar: bool = True,
+    verbose: int = 0,
+    callback=None,
+    resume: bool = False,
+    log=None,
+    force: bool = False,
+    keep_checkpoint: bool = False,
 ) -> dict:
     """Train PPO as `cfg` says into `run_dir` and return the summary. `callback`: an extra
     SB3 callback (or list of them) run after the evaluation callback (the benchmark's
@@ -410,14 +455,18 @@ def train(
     count, random generators, the training envs' states and the learning curve so far,
     all as of the last PPO update) and, on a signal, raises `Interrupted`. With `resume`
     it continues from the checkpoint: the evaluations and the final step count are those of
-    an uninterrupted run."""
+    an uninterrupted run. A finished run in `run_dir` is refused unless `force` (which
+    removes its files first); the checkpoint is removed once the final model is written,
+    unless `keep_checkpoint`. The env is built once before anything is written, so a bad
+    hand or env argument leaves no folder behind."""
     import torch
     from stable_baselines3.common.logger import configure
 
     train_config.check(cfg)
     torch.set_num_threads(1)
     run = _Run(cfg, run_dir, resume, log)
-    _start_run_dir(run)
+    _make_env(cfg, run.seed, 1).close()  # a bad hand or env argument raises here, before any file
+    _start_run_dir(run, force)
     _training_envs(run, progress_bar)
     if resume:
         _restore_checkpoint(run)
@@ -434,4 +483,9 @@ def train(
             f"stopped by signal {stop['signal']} at {saver.snap['num_timesteps']} env steps; checkpoint in "
             f"{run.ckpt_dir}; continue with `deltahands train --resume {run_dir}`"
         )
-    return _finish(run)
+    summary = _finish(run)
+    if not keep_checkpoint and os.path.isdir(run.ckpt_dir):
+        import shutil
+
+        shutil.rmtree(run.ckpt_dir)
+    return summary
