@@ -4,6 +4,7 @@ its missing runs when run again; the same seed and config give the same curve.""
 
 import csv
 import dataclasses
+import glob
 import json
 import math
 import os
@@ -73,6 +74,16 @@ def test_smoke_suite_report_has_every_cell_and_finite_numbers(smoke):
         for text in row[5:]:
             for num in re.findall(r"-?\d[\d,]*\.?\d*(?:e-?\d+)?", text):
                 assert math.isfinite(float(num.replace(",", ""))), (task, space, text)
+
+    # rliable's statistics: a verdict per task, IQM and probabilities of improvement, profiles.
+    assert "## rliable statistics" in md
+    for task in {t for t, _ in cells}:
+        assert f"- **{task}**: " in md and "P(better) = " in md
+        assert os.path.isfile(os.path.join(out, "report", f"profile_{task}.png"))
+    # Every run keeps its policy without pickles, and names its commit.
+    for run in glob.glob(os.path.join(out, "runs", "*", "*", "s*")):
+        assert os.path.isfile(os.path.join(run, "policy.safetensors")), run
+        assert json.load(open(os.path.join(run, "meta.json")))["git"]["commit"]
 
     with open(os.path.join(out, "report", "cells.csv")) as f:
         got = list(csv.DictReader(f))

@@ -366,12 +366,22 @@ def _wall(v):
     return f"{v / 60:.1f} min" if v >= 60 else f"{v:.0f} s"
 
 
-def markdown(data: dict, stats: list[dict]) -> str:
+def markdown(data: dict, stats: list[dict], rl: dict | None = None) -> str:
     suite, status = data["suite"], data["status"]
     lines = [f"# Benchmark `{suite['name']}`: synergy action spaces", ""]
     if suite.get("description"):
         lines += [suite["description"], ""]
+    if rl:
+        from .rliable_stats import verdict
+
+        lines += [
+            "Which action space learns each task best (rliable: IQM of final success, probability of improvement):",
+            "",
+        ]
+        lines += [f"- {verdict(task, st)}" for task, st in rl.items()] + [""]
     lines += _cells_table(data, stats)
+    if rl:
+        lines += _rliable_section(rl)
     lines += _aggregate_section(data)
     lines += _how_to_read()
     lines += _budgets_and_code(data, suite)
@@ -409,6 +419,45 @@ def _cells_table(data: dict, stats: list[dict]) -> list[str]:
             f"| {name} {_ci(st['final_metric'], mfmt)} {unit} | {_ci(st['wall_time_s'], _wall)} | "
             f"{_ci(st['env_steps_per_s'], lambda v: f'{v:,.0f}')} | {rtext} |"
         )
+    return lines
+
+
+def _rliable_section(rl: dict) -> list[str]:
+    """Per task: IQM with stratified bootstrap intervals, probabilities of improvement and
+    the performance profile (`deltahands.training.rliable_stats`)."""
+    from .rliable_stats import CONFIDENCE, REPS
+
+    lines = [
+        "",
+        "## rliable statistics",
+        "",
+        f"Computed with `rliable` (Agarwal et al., NeurIPS 2021): the interquartile mean (IQM) of the runs' final "
+        f"success with a stratified bootstrap {100 * CONFIDENCE:.0f}% interval ({REPS:,} resamples), and the "
+        "probability of improvement P(row > column) that a run of the row's action space ends with higher final "
+        "success than one of the column's (ties count half), with its interval. A difference is significant when "
+        "P > 0.5 and its interval excludes 0.5.",
+        "",
+    ]
+    for task, st in rl.items():
+        spaces = list(st["iqm"])
+        lines += [
+            f"### {task}",
+            "",
+            "| action space | IQM final success | " + " | ".join(f"P(> {b})" for b in spaces) + " |",
+        ]
+        lines.append("|---|---|" + "---|" * len(spaces))
+        for a in spaces:
+            m, lo, hi = st["iqm"][a]
+            cells = []
+            for b in spaces:
+                if a == b:
+                    cells.append("")
+                else:
+                    p, plo, phi = st["poi"][(a, b)]
+                    cells.append(f"{p:.2f} [{plo:.2f}, {phi:.2f}]{' *' if plo > 0.5 else ''}")
+            lines.append(f"| {a} | {100 * m:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] | " + " | ".join(cells) + " |")
+        lines += ["", f"![{task} performance profile](profile_{task}.png)", ""]
+    lines.append("`*`: significant. The plain means with percentile-bootstrap intervals are in the table above.")
     return lines
 
 
@@ -700,7 +749,16 @@ def write_report(results_dir: str, out: str | None = None) -> dict:
     out = out or os.path.join(results_dir, "report")
     os.makedirs(out, exist_ok=True)
     stats = [cell_stats(c) for c in data["cells"]]
-    md = markdown(data, stats)
+    from ..errors import MissingExtraError
+    from . import rliable_stats
+
+    scores = rliable_stats.task_scores(data)
+    try:
+        rl = {task: rliable_stats.task_statistics(sc) for task, sc in scores.items()}
+    except MissingExtraError as e:  # the report without them, saying so
+        rl, scores = None, {}
+        print(f"deltahands report: no rliable statistics: {e}")
+    md = markdown(data, stats, rl)
     with open(os.path.join(out, "report.md"), "w") as f:
         f.write(md)
     with open(os.path.join(out, "cells.csv"), "w", newline="") as f:
@@ -748,6 +806,8 @@ def write_report(results_dir: str, out: str | None = None) -> dict:
                     + [r[k] for k in keys]
                 )
     figs = plot_curves(data, out) + [plot_aggregates(data, stats, out)]
+    for task, sc in scores.items():
+        figs.append(rliable_stats.profile_figure(task, sc, os.path.join(out, f"profile_{task}.png")))
     return {
         "report": os.path.join(out, "report.md"),
         "cells_csv": os.path.join(out, "cells.csv"),
@@ -756,5 +816,6 @@ def write_report(results_dir: str, out: str | None = None) -> dict:
         "markdown": md,
         "cells": [(c["task_name"], c["space"]) for c in data["cells"]],
         "stats": stats,
+        "rliable": rl,
         "missing": [(c["task_name"], c["space"]) for c in data["missing"]],
     }
