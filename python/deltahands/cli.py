@@ -89,13 +89,9 @@ def _train(args) -> int:
             "Algorithm.from_checkpoint (docs/rllib.md)"
         )
     if args.resume:
-        import yaml
+        from .training.runs import read_config
 
-        path = os.path.join(args.resume, "config.yaml")
-        if not os.path.isfile(path):
-            raise SystemExit(f"deltahands train: --resume {args.resume!r} holds no config.yaml")
-        with open(path) as f:
-            cfg = yaml.safe_load(f)
+        cfg = read_config(args.resume)
         print(
             f"resuming {args.resume}: {cfg['env_id']} ({cfg['env']['hand']}, {cfg['env']['control']}), "
             f"{cfg['total_timesteps']} env steps"
@@ -125,10 +121,10 @@ def _train(args) -> int:
     for kv in args.set or []:
         if "=" not in kv:
             raise SystemExit(f"deltahands train: --set expects KEY=VALUE, got {kv!r}")
-        import yaml
+        from .training.config import parse_yaml
 
         k, v = kv.split("=", 1)
-        overrides[k] = yaml.safe_load(v)
+        overrides[k] = parse_yaml(v, f"--set {k}")
     cfg = load_config(args.config, overrides, task=args.task)
     suffix = "-rllib" if args.backend == "rllib" else ""
     env, control = cfg["env"], cfg["env"]["control"].replace(":", "_")

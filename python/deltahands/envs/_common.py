@@ -18,18 +18,30 @@ def default_threads(num_envs: int) -> int:
     return 1 if num_envs == 1 else max(1, os.cpu_count() or 1)
 
 
+#: The most worlds one vector env holds (a cloth world is about 0.3 MB, a cube's less): a
+#: bound, so that a typo does not exhaust the machine's memory.
+MAX_ENVS = 4096
+
+
+def max_threads() -> int:
+    """The most rayon threads an env may ask for: four per core, at least 64 (more threads
+    than worlds or cores only cost memory and start-up)."""
+    return max(64, 4 * (os.cpu_count() or 1))
+
+
 def check_num_envs(num_envs) -> int:
-    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-        raise ArgumentError(f"argument `num_envs`: expected an integer >= 1, got {num_envs!r}")
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= MAX_ENVS:
+        raise ArgumentError(f"argument `num_envs`: expected an integer in [1, {MAX_ENVS}], got {num_envs!r}")
     return int(num_envs)
 
 
 def check_num_threads(num_threads, num_envs: int) -> int:
     if num_threads is None:
         return default_threads(num_envs)
-    if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or num_threads < 1:
+    hi = max_threads()
+    if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or not 1 <= num_threads <= hi:
         raise ArgumentError(
-            f"argument `num_threads`: expected an integer >= 1 or None (all cores), got {num_threads!r}"
+            f"argument `num_threads`: expected an integer in [1, {hi}] or None (all cores), got {num_threads!r}"
         )
     return int(num_threads)
 

@@ -39,7 +39,7 @@ import yaml
 
 from ..errors import ArgumentError, ConfigError, UsefulStateUnavailable
 from .config import check as check_train_config
-from .config import parse_yaml
+from .config import read_yaml_file
 from .train import set_dotted
 
 SUITE_KEYS = {"name", "description", "seeds", "random_actions", "tasks"}
@@ -133,8 +133,7 @@ def _fill_from_registry(t: dict) -> None:
 def load_suite(path: str) -> dict:
     """The suite at `path`, validated (every problem reported at once, with its field)."""
     path = find_suite(path)
-    with open(path) as f:
-        suite = parse_yaml(f.read(), path)
+    suite = read_yaml_file(path, "suite")
     problems: list[str] = []
     if not _check_keys("suite", suite, SUITE_KEYS, problems):
         raise ConfigError(f"{path}: " + "; ".join(problems))

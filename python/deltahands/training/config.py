@@ -42,13 +42,21 @@ TOP = (
 REQUIRED = ("env_id", "env", "num_envs", "total_timesteps", "seed", "ppo", "eval")
 NORMALIZE = ("obs", "reward", "clip_obs")
 EVAL = ("every_timesteps", "episodes_during", "episodes_final", "seed")
-CHECKPOINT = ("every_timesteps",)
+CHECKPOINT = ("every_timesteps", "every_seconds")
+#: Upper bounds of the counts (a typo must not allocate the machine away): num_envs as the
+#: envs' own bound, the rest far above any run of this project.
+MAX_TIMESTEPS = 10**10
+MAX_EVAL_EPISODES = 100_000
+#: policy_kwargs the trainer passes to SB3's MlpPolicy, and the activations it maps by name.
+POLICY_KWARGS = ("net_arch", "log_std_init", "activation_fn", "ortho_init")
+ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU"}
 
 #: The one table of defaults of the optional training-config fields, read by both backends
 #: (SB3 and RLlib) through :func:`setting`; a shipped config may still set every one.
 DEFAULTS = {
     "normalize": {"obs": True, "reward": True, "clip_obs": 10.0},
-    "checkpoint": {"every_timesteps": 200_000},
+    # Both: a kill loses at most 200k env steps or 5 minutes of training.
+    "checkpoint": {"every_timesteps": 200_000, "every_seconds": 300},
     # SB3 PPO's own defaults, stated once so that the RLlib mapping uses the same.
     "ppo": {"gamma": 0.99, "learning_rate": 3e-4, "batch_size": 64, "policy_kwargs": {"net_arch": [64, 64]}},
 }
@@ -63,16 +71,82 @@ def setting(cfg: dict, key: str):
     return default if node is None else node
 
 
+#: The largest YAML text read (a config, a suite, a run's config.yaml); a training config is
+#: about 2 kB.
+MAX_YAML_BYTES = 1 << 20
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader (no tags that build objects) that also refuses anchors and
+    aliases, which can expand a small file into an exponentially large object ("billion
+    laughs"), and a mapping with a key given twice, which YAML would silently resolve to the
+    last value."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            raise yaml.constructor.ConstructorError(
+                None, None, "YAML aliases (*name) are not allowed in a config", self.peek_event().start_mark
+            )
+        event = self.peek_event()
+        if getattr(event, "anchor", None) is not None:
+            raise yaml.constructor.ConstructorError(
+                None, None, "YAML anchors (&name) are not allowed in a config", event.start_mark
+            )
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, (str, int, float, bool)) and key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} is given twice in one mapping", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def parse_yaml(text: str, where: str):
-    """YAML text as Python objects; a syntax error is a ConfigError with line and column."""
+    """YAML text as Python objects, strictly (`_StrictLoader`: no object tags, anchors,
+    aliases or duplicate keys; at most `MAX_YAML_BYTES`); any problem is a ConfigError with
+    its line and column."""
+    if not isinstance(text, str):
+        raise ConfigError(f"{where}: expected YAML text, got {type(text).__name__}")
+    if len(text.encode("utf-8", "replace")) > MAX_YAML_BYTES:
+        raise ConfigError(f"{where}: the YAML is over {MAX_YAML_BYTES >> 10} kB; a training config is a few kB")
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
         raise ConfigError(f"{where}: invalid YAML at {at}{e.problem or e.context}") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{where}: invalid YAML: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: the YAML nests too deeply") from None
+
+
+def read_yaml_file(path: str, what: str = "config"):
+    """A YAML file a user hands over: a regular file of at most `MAX_YAML_BYTES`, parsed
+    strictly (`parse_yaml`); the error names the argument, never the file's contents."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise ConfigError(f"{what} {path!r}: cannot be read ({e.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"{what} {path!r}: not a regular file")
+    if st.st_size > MAX_YAML_BYTES:
+        raise ConfigError(f"{what} {path!r}: {st.st_size} bytes, over the {MAX_YAML_BYTES >> 10} kB a config may have")
+    with open(path, "rb") as f:
+        data = f.read(MAX_YAML_BYTES + 1)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{what} {path!r}: not UTF-8 text") from None
+    return parse_yaml(text, f"{what} {path!r}")
 
 
 def _int(v) -> bool:
@@ -100,9 +174,9 @@ def _ppo_arguments() -> tuple[str, ...] | None:
 
 # name -> (check, what it must be)
 PPO_RANGES = {
-    "n_steps": (lambda v: _int(v) and v >= 1, "an integer >= 1"),
-    "batch_size": (lambda v: _int(v) and v >= 1, "an integer >= 1"),
-    "n_epochs": (lambda v: _int(v) and v >= 1, "an integer >= 1"),
+    "n_steps": (lambda v: _int(v) and 1 <= v <= 100_000, "an integer in [1, 100000]"),
+    "batch_size": (lambda v: _int(v) and 1 <= v <= 10**7, "an integer in [1, 10000000]"),
+    "n_epochs": (lambda v: _int(v) and 1 <= v <= 1000, "an integer in [1, 1000]"),
     "learning_rate": (lambda v: _num(v) and v > 0, "a number > 0"),
     "gamma": (lambda v: _num(v) and 0 < v <= 1, "a number in (0, 1]"),
     "gae_lambda": (lambda v: _num(v) and 0 <= v <= 1, "a number in [0, 1]"),
@@ -112,6 +186,45 @@ PPO_RANGES = {
     "max_grad_norm": (lambda v: _num(v) and v > 0, "a number > 0"),
     "policy_kwargs": (lambda v: isinstance(v, dict), "a mapping"),
 }
+
+
+def _layers(v) -> bool:
+    return isinstance(v, list) and 1 <= len(v) <= 8 and all(_int(h) and 1 <= h <= 4096 for h in v)
+
+
+def _policy_kwargs(pk: dict, problems: list[str]) -> None:
+    for k in pk:
+        if k not in POLICY_KWARGS:
+            problems.append(f"ppo.policy_kwargs.{k}: unknown key; allowed: {', '.join(POLICY_KWARGS)}")
+    arch = pk.get("net_arch")
+    if arch is not None and not (
+        _layers(arch) or (isinstance(arch, dict) and set(arch) == {"pi", "vf"} and all(map(_layers, arch.values())))
+    ):
+        problems.append(
+            "ppo.policy_kwargs.net_arch: expected 1 to 8 layer widths in [1, 4096], or {pi: [...], vf: [...]}, "
+            f"got {arch!r}"
+        )
+    if "log_std_init" in pk and not (_num(pk["log_std_init"]) and -20 <= pk["log_std_init"] <= 2):
+        problems.append(f"ppo.policy_kwargs.log_std_init: expected a number in [-20, 2], got {pk['log_std_init']!r}")
+    if "activation_fn" in pk and pk["activation_fn"] not in ACTIVATIONS:
+        problems.append(
+            f"ppo.policy_kwargs.activation_fn: allowed {', '.join(ACTIVATIONS)}, got {pk['activation_fn']!r}"
+        )
+    if "ortho_init" in pk and not isinstance(pk["ortho_init"], bool):
+        problems.append(f"ppo.policy_kwargs.ortho_init: expected true or false, got {pk['ortho_init']!r}")
+
+
+def sb3_ppo_kwargs(cfg: dict) -> dict:
+    """The config's `ppo` section as SB3's PPO takes it (an activation's name as its torch class)."""
+    import copy
+
+    import torch
+
+    ppo = copy.deepcopy(cfg["ppo"])
+    pk = ppo.get("policy_kwargs")
+    if isinstance(pk, dict) and isinstance(pk.get("activation_fn"), str):
+        pk["activation_fn"] = getattr(torch.nn, ACTIVATIONS[pk["activation_fn"]])
+    return ppo
 
 
 def _section(cfg: dict, name: str, keys, problems: list[str]) -> dict:
@@ -161,9 +274,11 @@ def check(cfg, where: str = "config") -> dict:
                 if not isinstance(cfg["env"].get(k), str):
                     problems.append(f"env.{k}: expected a name, got {cfg['env'].get(k)!r}")
     # total_timesteps 0: no PPO update, only what the aids train first (BC), then the evaluation.
-    for k, lo in (("num_envs", 1), ("total_timesteps", 0), ("seed", 0)):
-        if k in cfg and not (_int(cfg[k]) and cfg[k] >= lo):
-            problems.append(f"{k}: expected an integer >= {lo}, got {cfg[k]!r}")
+    from ..envs._common import MAX_ENVS
+
+    for k, lo, hi in (("num_envs", 1, MAX_ENVS), ("total_timesteps", 0, MAX_TIMESTEPS), ("seed", 0, 2**63 - 1)):
+        if k in cfg and not (_int(cfg[k]) and lo <= cfg[k] <= hi):
+            problems.append(f"{k}: expected an integer in [{lo}, {hi}], got {cfg[k]!r}")
     n = _section(cfg, "normalize", NORMALIZE, problems)
     for k in ("obs", "reward"):
         if k in n and not isinstance(n[k], bool):
@@ -180,17 +295,21 @@ def check(cfg, where: str = "config") -> dict:
     for k, v in ppo.items():
         if k in PPO_RANGES and not PPO_RANGES[k][0](v):
             problems.append(f"ppo.{k}: expected {PPO_RANGES[k][1]}, got {v!r}")
+    if isinstance(ppo.get("policy_kwargs"), dict):
+        _policy_kwargs(ppo["policy_kwargs"], problems)
     ev = _section(cfg, "eval", EVAL, problems)
     for k in EVAL:
-        lo = 0 if k == "seed" else 1
-        if k in ev and not (_int(ev[k]) and ev[k] >= lo):
-            problems.append(f"eval.{k}: expected an integer >= {lo}, got {ev[k]!r}")
+        lo, hi = (0, 2**63 - 1) if k == "seed" else (1, MAX_TIMESTEPS if k == "every_timesteps" else MAX_EVAL_EPISODES)
+        if k in ev and not (_int(ev[k]) and lo <= ev[k] <= hi):
+            problems.append(f"eval.{k}: expected an integer in [{lo}, {hi}], got {ev[k]!r}")
     for k in EVAL[:3]:
         if "eval" in cfg and isinstance(cfg["eval"], dict) and k not in ev:
             problems.append(f"eval.{k}: missing")
     ck = _section(cfg, "checkpoint", CHECKPOINT, problems)
     if "every_timesteps" in ck and not (_int(ck["every_timesteps"]) and ck["every_timesteps"] >= 1):
         problems.append(f"checkpoint.every_timesteps: expected an integer >= 1, got {ck['every_timesteps']!r}")
+    if "every_seconds" in ck and not (_num(ck["every_seconds"]) and ck["every_seconds"] > 0):
+        problems.append(f"checkpoint.every_seconds: expected a number of seconds > 0, got {ck['every_seconds']!r}")
     if "rllib" in cfg and cfg["rllib"] is not None and not isinstance(cfg["rllib"], dict):
         problems.append(f"rllib: expected a mapping of PPOConfig sections, got {cfg['rllib']!r}")
     if "aids" in cfg:

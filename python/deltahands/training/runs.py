@@ -7,7 +7,6 @@ import json
 import os
 
 import numpy as np
-import yaml
 
 from ..errors import ArgumentError
 from .evaluation import HELD_OUT_SEED, evaluate_config
@@ -27,8 +26,7 @@ def load_run(run_dir: str):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    with open(os.path.join(run_dir, "config.yaml")) as f:
-        cfg = yaml.safe_load(f)
+    cfg = read_config(run_dir)
     model = PPO.load(os.path.join(run_dir, "model.zip"), device="cpu")
     norm = VecNormalize.load(os.path.join(run_dir, "vecnormalize.pkl"), _one_env(cfg))
     norm.training = False
@@ -38,11 +36,12 @@ def load_run(run_dir: str):
 
 def read_config(run_dir: str) -> dict:
     """A run directory's `config.yaml`, read safely (YAML without tags: no code)."""
+    from .config import read_yaml_file
+
     path = os.path.join(run_dir, "config.yaml")
     if not os.path.isfile(path):
         raise ArgumentError(f"argument `run_dir`: {run_dir!r} holds no config.yaml (not a run directory)")
-    with open(path) as f:
-        cfg = yaml.safe_load(f)
+    cfg = read_yaml_file(path, "run config")
     if not isinstance(cfg, dict) or "env_id" not in cfg:
         raise ArgumentError(f"argument `run_dir`: {run_dir!r}: config.yaml is not a training config")
     return cfg

@@ -32,15 +32,15 @@ def load_config(path: str | None = None, overrides: dict | None = None, task: st
     `deltahands.tasks`), with dotted-key overrides (`set_dotted`)."""
     if path is None:
         text = resources.files("deltahands.configs").joinpath(tasks.get(task).train_config).read_text()
+        where = f"the shipped {task} config"
+        cfg = train_config.parse_yaml(text, where)
     else:
         if not os.path.exists(path):
             raise ArgumentError(f"argument `config`: no such file {path!r}")
-        with open(path) as f:
-            text = f.read()
-    where = path or f"the shipped {task} config"
+        where = f"config {path!r}"
+        cfg = train_config.read_yaml_file(path, "config")
     if overrides:
         where += f" with overrides {', '.join(overrides)}"
-    cfg = train_config.parse_yaml(text, where)
     if not isinstance(cfg, dict):
         train_config.check(cfg, where)
     for key, value in (overrides or {}).items():
@@ -250,7 +250,7 @@ def _new_model(run: _Run, verbose: int) -> None:
     from . import aids
 
     run.model = PPO(
-        "MlpPolicy", run.venv, seed=run.seed, device="cpu", verbose=verbose, **copy.deepcopy(run.cfg["ppo"])
+        "MlpPolicy", run.venv, seed=run.seed, device="cpu", verbose=verbose, **train_config.sb3_ppo_kwargs(run.cfg)
     )
     if run.demo is not None:
         aids.seed_normalization(run.venv, run.demo, run.gamma)
