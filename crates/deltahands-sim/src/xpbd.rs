@@ -338,6 +338,10 @@ impl Particles {
         }
     }
 
+    /// One substep of `h` s: predict under gravity and damping, solve the links, hold the
+    /// attachments, pull the tethers, collide (itself, the fingertips, the table), then the
+    /// pinch's pull and slide, and the new velocities. The tips move from `t0` to `t1` (as
+    /// fractions of the physics step).
     #[allow(clippy::too_many_arguments)]
     fn substep<M: Material>(
         &mut self,
@@ -349,12 +353,30 @@ impl Particles {
         t0: f64,
         t1: f64,
     ) {
+        self.predict(s, h, g);
+        let pinned = self.prepare_gains(s, h);
+        self.solve_links(s, pinned);
+        self.hold_attachments(s, m, h, tips, t1);
+        self.pull_tethers(m);
+        m.self_contacts(&mut self.p, &self.x, &self.held_mask);
+        self.collide(s, m, tips, t0, t1);
+        self.pull_and_slide(s, tips, t1);
+        self.finish(s, h);
+    }
+
+    /// Gravity, damping and the predicted positions.
+    fn predict(&mut self, s: &Surface, h: f32, g: f32) {
         let damp = (1.0 - s.damping as f32 * h).max(0.0);
         for ((x, v), p) in self.x.iter().zip(self.v.iter_mut()).zip(self.p.iter_mut()) {
             v.z -= g * h;
             *v *= damp;
             *p = x + *v * h;
         }
+    }
+
+    /// Each link's XPBD gain for this substep; with `pin_held` and something held, also
+    /// the gains with the held particles pinned (then returns true).
+    fn prepare_gains(&mut self, s: &Surface, h: f32) -> bool {
         let w = self.inv_mass;
         let h2 = h * h;
         // Per link, the XPBD correction of each end is `gain * (rest / len - 1) * d`, with
@@ -379,6 +401,11 @@ impl Particles {
                 [wa / den, wb / den]
             }));
         }
+        pinned
+    }
+
+    /// The link constraints, `s.iterations` passes alternately forward and backward.
+    fn solve_links(&mut self, s: &Surface, pinned: bool) {
         for it in 0..s.iterations.max(1) {
             // Alternate the sweep direction so corrections travel both ways.
             let p = &mut self.p;
@@ -415,9 +442,18 @@ impl Particles {
                     .for_each(&mut solve);
             }
         }
-        // Attachments: stiff constraints to anchors on the moving tips, sharing each
-        // tip's friction limit.
-        let centre = |t: &TipMotion, s: f64| (t.start + (t.end - t.start) * s).cast::<f32>();
+    }
+
+    /// Attachments: stiff constraints to anchors on the moving tips, sharing each tip's
+    /// friction limit, after the taut-pinch rule; sums each tip's held force.
+    fn hold_attachments<M: Material>(
+        &mut self,
+        s: &Surface,
+        m: &mut M,
+        h: f32,
+        tips: &[TipMotion],
+        t1: f64,
+    ) {
         for f in &mut self.held_force {
             *f = 0.0;
         }
@@ -426,9 +462,60 @@ impl Particles {
         for a in &self.attachments {
             count[a.tip] += 1;
         }
-        // A taut body between two tips: it is nearly inextensible, so two anchors farther
-        // apart than the material between them allows need more force than any pinch
-        // holds; the pinch with the smaller friction limit slips until it is just taut.
+        let slipped = self.taut_slips(s, m, tips, t1);
+        for (k, sl) in slipped[..tips.len()].iter().enumerate() {
+            if *sl {
+                self.held_force[k] = s.tip_friction[1]
+                    * tips[k]
+                        .table_force
+                        .max(tips[k].tip_force.map_or(0.0, |(_, f)| f));
+            }
+        }
+        let w = self.inv_mass;
+        let h2 = h * h;
+        for a in &mut self.attachments {
+            let t = &tips[a.tip];
+            let n = t.table_force.max(t.tip_force.map_or(0.0, |(_, f)| f));
+            let limit_s = (s.tip_friction[0] * n / count[a.tip] as f64) as f32;
+            let limit_k = (s.tip_friction[1] * n / count[a.tip] as f64) as f32;
+            let i = a.particle as usize;
+            let mut target = centre(t, t1) + a.offset;
+            if s.strict_table && target.z < s.radius {
+                target.z = s.radius;
+                a.offset = target - centre(t, t1);
+            }
+            let d = self.p[i] - target;
+            let dl = 1.0 / (w + ATTACH_COMPLIANCE / h2);
+            // The force the full correction needs (lambda / h^2).
+            let force = d.norm() * dl / h2;
+            if force > limit_s {
+                // Slip: correct only as far as the kinetic limit, and move the anchor
+                // with the particle.
+                let frac = limit_k / force;
+                self.p[i] -= d * frac;
+                if s.strict_table {
+                    self.p[i].z = self.p[i].z.max(s.radius);
+                }
+                a.offset = self.p[i] - centre(t, t1);
+                self.held_force[a.tip] += limit_k as f64;
+            } else {
+                self.p[i] = target;
+                self.held_force[a.tip] += force as f64;
+            }
+        }
+    }
+
+    /// A taut body between two tips: it is nearly inextensible, so two anchors farther
+    /// apart than the material between them allows need more force than any pinch holds;
+    /// the pinch with the smaller friction limit slips until it is just taut. Returns the
+    /// tips that slipped.
+    fn taut_slips<M: Material>(
+        &mut self,
+        s: &Surface,
+        m: &mut M,
+        tips: &[TipMotion],
+        t1: f64,
+    ) -> [bool; MAX_FINGERS] {
         let limit = |t: &TipMotion| {
             s.tip_friction[0] * t.table_force.max(t.tip_force.map_or(0.0, |(_, f)| f))
         };
@@ -461,46 +548,13 @@ impl Particles {
                 }
             }
         }
-        for (k, sl) in slipped[..tips.len()].iter().enumerate() {
-            if *sl {
-                self.held_force[k] = s.tip_friction[1]
-                    * tips[k]
-                        .table_force
-                        .max(tips[k].tip_force.map_or(0.0, |(_, f)| f));
-            }
-        }
-        for a in &mut self.attachments {
-            let t = &tips[a.tip];
-            let n = t.table_force.max(t.tip_force.map_or(0.0, |(_, f)| f));
-            let limit_s = (s.tip_friction[0] * n / count[a.tip] as f64) as f32;
-            let limit_k = (s.tip_friction[1] * n / count[a.tip] as f64) as f32;
-            let i = a.particle as usize;
-            let mut target = centre(t, t1) + a.offset;
-            if s.strict_table && target.z < s.radius {
-                target.z = s.radius;
-                a.offset = target - centre(t, t1);
-            }
-            let d = self.p[i] - target;
-            let dl = 1.0 / (w + ATTACH_COMPLIANCE / h2);
-            // The force the full correction needs (lambda / h^2).
-            let force = d.norm() * dl / h2;
-            if force > limit_s {
-                // Slip: correct only as far as the kinetic limit, and move the anchor
-                // with the particle.
-                let frac = limit_k / force;
-                self.p[i] -= d * frac;
-                if s.strict_table {
-                    self.p[i].z = self.p[i].z.max(s.radius);
-                }
-                a.offset = self.p[i] - centre(t, t1);
-                self.held_force[a.tip] += limit_k as f64;
-            } else {
-                self.p[i] = target;
-                self.held_force[a.tip] += force as f64;
-            }
-        }
-        // Tethers: one root per tip, its first held particle, in the order the tips
-        // first appear among the attachments (on the stack).
+        slipped
+    }
+
+    /// Tethers: one root per tip, its first held particle, in the order the tips first
+    /// appear among the attachments (on the stack). Leaves the held particles in
+    /// `held_mask`.
+    fn pull_tethers<M: Material>(&mut self, m: &mut M) {
         let (mut root_tip, mut roots, mut n_roots) = ([0; MAX_FINGERS], [0; MAX_FINGERS], 0);
         for a in &self.attachments {
             if !root_tip[..n_roots].contains(&a.tip) {
@@ -517,8 +571,12 @@ impl Particles {
         if n_roots > 0 {
             m.tethers(&mut self.p, &roots[..n_roots], &self.held_mask);
         }
+    }
+
+    /// The free particles against the fingertips (pushed out of each tip's sphere,
+    /// friction relative to its motion) and, unless `slide_through`, the table.
+    fn collide<M: Material>(&mut self, s: &Surface, m: &M, tips: &[TipMotion], t0: f64, t1: f64) {
         let r = s.radius;
-        m.self_contacts(&mut self.p, &self.x, &self.held_mask);
         let mut spheres = [(V::zeros(), V::zeros(), 0.0f32); MAX_FINGERS];
         for (o, t) in spheres.iter_mut().zip(tips) {
             *o = (centre(t, t0), centre(t, t1), t.radius as f32 + r);
@@ -530,71 +588,103 @@ impl Particles {
             }
             // Fingertips: push out of the sphere, friction relative to its motion.
             for &(c0, c1, rad) in spheres {
-                let d = self.p[i] - c1;
-                let dist2 = d.norm_squared();
-                if dist2 < rad * rad && dist2 > 1e-18 {
-                    let dist = dist2.sqrt();
-                    let mut nrm = d / dist;
-                    let mut pen = rad - dist;
-                    let out = self.p[i] + nrm * pen;
-                    if s.strict_table && out.z < r {
-                        // The nearest allowed point is on the circle where the tip (grown
-                        // by the particle's radius) cuts the plane z = r.
-                        let dz = r - c1.z;
-                        let rho = (rad * rad - dz * dz).max(0.0).sqrt();
-                        // Across the body (a cable rolls out from under a tip sideways, all
-                        // its particles there to the same side), on the side the particle
-                        // was at the substep's start (a tip moving across the body pushes
-                        // it ahead instead of letting it through) unless that is more than
-                        // a diameter away (then the side it is on now), else straight out.
-                        let along = m.along(&self.p, i);
-                        let q = V::new(d.x, d.y, 0.0);
-                        let across = |v: V| {
-                            let mut flat = V::new(v.x, v.y, 0.0);
-                            if let Some(t) = along {
-                                flat -= t * t.dot(&flat);
-                            }
-                            let fl = flat.norm();
-                            if fl > 1e-6 {
-                                flat / fl
-                            } else if let Some(t) = along {
-                                V::new(-t.y, t.x, 0.0)
-                            } else {
-                                V::x()
-                            }
-                        };
-                        // From the particle's place on the table along `dir` to the
-                        // circle of radius rho about the tip's foot.
-                        let exit = |dir: V| {
-                            let b = q.dot(&dir);
-                            -b + (b * b - q.norm_squared() + rho * rho).max(0.0).sqrt()
-                        };
-                        let mut dir = across(self.x[i] - c0);
-                        let mut s_out = exit(dir);
-                        if s_out > 2.0 * r {
-                            dir = across(d);
-                            s_out = exit(dir);
-                        }
-                        let to = V::new(self.p[i].x, self.p[i].y, r) + dir * s_out;
-                        let step = to - self.p[i];
-                        pen = step.norm();
-                        if pen < 1e-12 {
-                            continue;
-                        }
-                        nrm = step / pen;
-                    }
-                    self.p[i] += nrm * pen;
-                    let surf = c1 - c0;
-                    let rel = (self.p[i] - self.x[i]) - surf;
-                    let tan = rel - nrm * rel.dot(&nrm);
-                    friction(&mut self.p[i], tan, pen, s.tip_friction);
-                }
+                self.tip_contact(s, m, i, c0, c1, rad);
             }
             // Table (with `slide_through`, after the pull through the pinch).
             if !s.slide_through {
                 self.table(i, r, s.table_friction);
             }
         }
+    }
+
+    /// Particle `i` against a fingertip sphere of radius `rad` (grown by the particle's)
+    /// moving from `c0` to `c1` over the substep.
+    fn tip_contact<M: Material>(&mut self, s: &Surface, m: &M, i: usize, c0: V, c1: V, rad: f32) {
+        let r = s.radius;
+        let d = self.p[i] - c1;
+        let dist2 = d.norm_squared();
+        if dist2 < rad * rad && dist2 > 1e-18 {
+            let dist = dist2.sqrt();
+            let mut nrm = d / dist;
+            let mut pen = rad - dist;
+            let out = self.p[i] + nrm * pen;
+            if s.strict_table && out.z < r {
+                let Some((n, p)) = self.exit_above_table(m, i, d, c0, c1, rad, r) else {
+                    return;
+                };
+                (nrm, pen) = (n, p);
+            }
+            self.p[i] += nrm * pen;
+            let surf = c1 - c0;
+            let rel = (self.p[i] - self.x[i]) - surf;
+            let tan = rel - nrm * rel.dot(&nrm);
+            friction(&mut self.p[i], tan, pen, s.tip_friction);
+        }
+    }
+
+    /// With `strict_table`, the way out of a fingertip for particle `i` (at `d` from the
+    /// tip's centre `c1`) that stays on the table: the direction and length of the move, or
+    /// `None` when it need not move. The nearest allowed point is on the circle where the
+    /// tip (grown by the particle's radius `r` to `rad`) cuts the plane z = r.
+    #[allow(clippy::too_many_arguments)]
+    fn exit_above_table<M: Material>(
+        &self,
+        m: &M,
+        i: usize,
+        d: V,
+        c0: V,
+        c1: V,
+        rad: f32,
+        r: f32,
+    ) -> Option<(V, f32)> {
+        let dz = r - c1.z;
+        let rho = (rad * rad - dz * dz).max(0.0).sqrt();
+        // Across the body (a cable rolls out from under a tip sideways, all its particles
+        // there to the same side), on the side the particle was at the substep's start (a
+        // tip moving across the body pushes it ahead instead of letting it through) unless
+        // that is more than a diameter away (then the side it is on now), else straight
+        // out.
+        let along = m.along(&self.p, i);
+        let q = V::new(d.x, d.y, 0.0);
+        let across = |v: V| {
+            let mut flat = V::new(v.x, v.y, 0.0);
+            if let Some(t) = along {
+                flat -= t * t.dot(&flat);
+            }
+            let fl = flat.norm();
+            if fl > 1e-6 {
+                flat / fl
+            } else if let Some(t) = along {
+                V::new(-t.y, t.x, 0.0)
+            } else {
+                V::x()
+            }
+        };
+        // From the particle's place on the table along `dir` to the circle of radius rho
+        // about the tip's foot.
+        let exit = |dir: V| {
+            let b = q.dot(&dir);
+            -b + (b * b - q.norm_squared() + rho * rho).max(0.0).sqrt()
+        };
+        let mut dir = across(self.x[i] - c0);
+        let mut s_out = exit(dir);
+        if s_out > 2.0 * r {
+            dir = across(d);
+            s_out = exit(dir);
+        }
+        let to = V::new(self.p[i].x, self.p[i].y, r) + dir * s_out;
+        let step = to - self.p[i];
+        let pen = step.norm();
+        if pen < 1e-12 {
+            return None;
+        }
+        Some((step / pen, pen))
+    }
+
+    /// With `strict_table`, the pull through a pinch; with `slide_through`, the table's
+    /// friction on the free particles after it, and the pinch's slide.
+    fn pull_and_slide(&mut self, s: &Surface, tips: &[TipMotion], t1: f64) {
+        let r = s.radius;
         if s.strict_table && !self.attachments.is_empty() {
             self.pull_through(tips, t1, if s.slide_through { PULL_STRETCH } else { TAUT });
         }
@@ -611,6 +701,10 @@ impl Particles {
                 self.slide(s, tips, t1);
             }
         }
+    }
+
+    /// The new velocities from the moves (capped at `max_speed`), and the new positions.
+    fn finish(&mut self, s: &Surface, h: f32) {
         let inv_h = 1.0 / h;
         for ((x, v), p) in self.x.iter_mut().zip(self.v.iter_mut()).zip(&self.p) {
             *v = (p - *x) * inv_h;
@@ -625,6 +719,11 @@ impl Particles {
             }
         }
     }
+}
+
+/// The centre of tip `t` at fraction `s` of the physics step.
+fn centre(t: &TipMotion, s: f64) -> V {
+    (t.start + (t.end - t.start) * s).cast::<f32>()
 }
 
 impl Particles {
