@@ -107,9 +107,9 @@ class Renderer:
                 depth = float((z[j, i] + z[j + 1, i + 1]) / 2)
                 items.append((depth, "poly", quv, tuple(int(c * shade) for c in colour), None))
 
-    def _cable(self, items, x, radius=0.0035):
-        """The cable as a tube of shaded spheres (its two ends darker, so the end-to-end
-        distance reads at a glance)."""
+    def _cable(self, items, x, radius):
+        """The cable as a tube of shaded spheres of its `radius` (m; its two ends darker, so
+        the end-to-end distance reads at a glance)."""
         uv, z = self.project(x)
         n = len(x)
         for i in range(n):
@@ -138,8 +138,8 @@ class Renderer:
         items = []
         palm = np.asarray(s["palm"])
         prot = quat_matrix(palm[3:])
-        ph = s["palm_half"]
-        self._box(items, palm[:3] + prot @ np.array([0, 0, -0.005]), prot, np.array([ph, ph, 0.005]), (90, 110, 140))
+        ph, pt = s["palm_half"], s["palm_half_thickness"]
+        self._box(items, palm[:3] + prot @ np.array([0, 0, -pt]), prot, np.array([ph, ph, pt]), (90, 110, 140))
         legs = np.asarray(s["legs"])
         tips = np.asarray(s["tips"])
         r = s["tip_radius"]
@@ -167,7 +167,7 @@ class Renderer:
         if "cloth" in s:
             self._cloth(items, np.asarray(s["cloth"]))
         if "cable" in s:
-            self._cable(items, np.asarray(s["cable"]))
+            self._cable(items, np.asarray(s["cable"]), s["cable_radius"])
         if "cable_goal" in s:
             self._goal_curve(items, np.asarray(s["cable_goal"]))
         for _, kind, geom, col, extra in sorted(items, key=lambda i: -i[0]):

@@ -62,7 +62,9 @@ fn hand_state<'py>(py: Python<'py>, w: &World) -> PyResult<Bound<'py, PyDict>> {
     let n = hand.num_fingers();
     let d = PyDict::new(py);
     d.set_item("palm", pose(w.palm_pose()))?;
-    d.set_item("palm_half", hand.spec().layout.radius + 0.02)?;
+    let plate = deltahands_sim::world::palm_plate_half(hand.spec().layout.radius);
+    d.set_item("palm_half", plate[0])?;
+    d.set_item("palm_half_thickness", plate[2])?;
     let mut legs = Vec::with_capacity(n * 18);
     for k in 0..n {
         for leg in w.leg_points(k) {
@@ -544,10 +546,11 @@ impl PyBatch {
     }
 
     /// What a renderer needs of env i, world frame, SI units: a dict with `palm` (position,
-    /// quaternion w x y z), `palm_half` (m), `legs` (N, 3, 2, 3) carriage and platform
+    /// quaternion w x y z), `palm_half` and `palm_half_thickness` (the palm plate's, m), `legs` (N, 3, 2, 3) carriage and platform
     /// points, `tips` (N, 3), `tip_radius`, and `bodies`, a list of drawable bodies (dicts
     /// with `kind` box or cylinder, `pose`, `size`, `colour`, `wire`), plus the task's
-    /// point sets by name (the cloth's particles under `cloth`, (n, n, 3)).
+    /// point sets by name (the cloth's particles under `cloth`, (n, n, 3); the cable's under
+    /// `cable`, (n, 3), with its radius under `cable_radius`).
     fn render_state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         self.check_index(i)?;
         self.locked("render_state", |b| -> PyResult<Bound<'py, PyDict>> {
@@ -576,8 +579,16 @@ impl PyBatch {
                         colour,
                         wire,
                     )?),
-                    Drawable::Points { key, shape, points } => {
-                        d.set_item(key, out(py, &shape, &[], points))?
+                    Drawable::Points {
+                        key,
+                        shape,
+                        points,
+                        radius,
+                    } => {
+                        d.set_item(key, out(py, &shape, &[], points))?;
+                        if let Some(r) = radius {
+                            d.set_item(format!("{key}_radius"), r)?;
+                        }
                     }
                 }
             }
@@ -619,7 +630,7 @@ fn physics_ceiling(
 ) -> PyResult<f64> {
     let t = find(task).py()?;
     let h = hand.hand.clone();
-    let steps = (0.05 / deltahands_sim::Schedule::DEFAULT.dt).round() as usize;
+    let steps = deltahands_sim::tasks::Common::default().physics_steps();
     py.detach(|| {
         deltahands_sim::batch::physics_ceiling(
             h,
@@ -647,7 +658,7 @@ fn substep_cost(
 ) -> PyResult<f64> {
     let world = find(task).py()?.ceiling_world;
     let h = hand.hand.clone();
-    let steps = (0.05 / deltahands_sim::Schedule::DEFAULT.dt).round() as usize;
+    let steps = deltahands_sim::tasks::Common::default().physics_steps();
     py.detach(|| {
         deltahands_sim::batch::deformable_substep_cost(
             h,

@@ -40,6 +40,8 @@ use nalgebra::Vector3;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::tasks::Drawable;
+use crate::world::ExtraBody;
 use crate::xpbd::{friction_correction, Link, Material, Particles, Surface, TAUT, TETHER_SLACK};
 pub use crate::xpbd::{Attachment, TipMotion, V};
 
@@ -532,6 +534,73 @@ impl Cable {
         };
         self.substeps += self.body.step(&s.surface(), &mut chain, dt, g, tips);
     }
+}
+
+/// The cable as an extra body of a world: stepped after rapier's step (and after a
+/// cloth) with the fingertips' sweeps, stopped when torn, drawn as its particles under
+/// `cable`, (n, 3), with its radius under `cable_radius`.
+impl ExtraBody for Cable {
+    fn follows_tips(&self) -> bool {
+        true
+    }
+    fn follow_tips(&mut self, dt: f64, g: f64, tips: &[TipMotion]) {
+        self.step(dt, g, tips);
+    }
+    fn substeps(&self) -> u64 {
+        self.substeps
+    }
+    fn error(&self) -> Option<String> {
+        if !self.is_finite() {
+            return Some("non-finite cable state".into());
+        }
+        // The allocation-free bound first (it counts pinched links too, which a pinch
+        // only squashes); the exact figure only when it is exceeded.
+        let torn = self.max_link_stretch() > TORN_STRETCH;
+        let stretch = if torn { self.stretch().0 } else { 0.0 };
+        (stretch > TORN_STRETCH).then(|| {
+            format!(
+                "cable torn: a link stretched by {:.0}% (the solver's limit is {:.0}%)",
+                100.0 * stretch,
+                100.0 * TORN_STRETCH
+            )
+        })
+    }
+    fn error_detail(&self) -> Option<String> {
+        let x = self.positions();
+        let rest = self.spec.spacing() as f32;
+        let (i, e) = (0..x.len() - 1)
+            .map(|i| (i, (x[i + 1] - x[i]).norm() / rest - 1.0))
+            .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+        let held: Vec<(u32, usize)> = self
+            .attachments()
+            .iter()
+            .map(|a| (a.particle, a.tip))
+            .collect();
+        Some(format!(
+            " (longest link {i}: +{:.0}%; held (particle, tip): {held:?}; particles {:?} {:?})",
+            100.0 * e,
+            x[i],
+            x[i + 1]
+        ))
+    }
+    fn draw(&self, out: &mut Vec<Drawable>) {
+        out.push(Drawable::Points {
+            key: "cable",
+            shape: vec![self.num_particles(), 3],
+            points: flat_points(self.positions()),
+            radius: Some(self.spec.radius),
+        });
+    }
+    fn describe(&self) -> String {
+        format!("one {}-particle cable", self.num_particles())
+    }
+}
+
+/// Points as a flat list of f64 coordinates (a drawable's).
+pub fn flat_points(x: &[V]) -> Vec<f64> {
+    x.iter()
+        .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])
+        .collect()
 }
 
 /// Self-crossings of a polyline seen from above (see [`Cable::crossings`]).

@@ -29,6 +29,8 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::tasks::Drawable;
+use crate::world::ExtraBody;
 pub use crate::xpbd::{Attachment, TipMotion};
 use crate::xpbd::{Link, Material, Particles, Surface, TAUT, TETHER_SLACK, V};
 
@@ -327,5 +329,39 @@ impl Cloth {
             dist: &self.grid_dist,
         };
         self.substeps += self.body.step(&self.spec.surface(), &mut grid, dt, g, tips);
+    }
+}
+
+/// The cloth as an extra body of a world: stepped after rapier's step with the
+/// fingertips' sweeps, drawn as its particle grid under `cloth`, (n, n, 3).
+impl ExtraBody for Cloth {
+    fn follows_tips(&self) -> bool {
+        true
+    }
+    fn follow_tips(&mut self, dt: f64, g: f64, tips: &[TipMotion]) {
+        self.step(dt, g, tips);
+    }
+    fn substeps(&self) -> u64 {
+        self.substeps
+    }
+    fn error(&self) -> Option<String> {
+        (!self.is_finite()).then(|| "non-finite cloth state".into())
+    }
+    fn draw(&self, out: &mut Vec<Drawable>) {
+        let n = self.spec.n;
+        out.push(Drawable::Points {
+            key: "cloth",
+            shape: vec![n, n, 3],
+            points: self
+                .positions()
+                .iter()
+                .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])
+                .collect(),
+            radius: None,
+        });
+    }
+    fn describe(&self) -> String {
+        let n = self.spec.n;
+        format!("one {n} x {n} cloth")
     }
 }

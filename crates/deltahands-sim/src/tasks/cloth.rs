@@ -538,18 +538,9 @@ impl Task for ClothTask {
         ]
     }
 
-    fn draw(&self, cx: &Cx<ClothParams>) -> Vec<Drawable> {
-        let c = cloth(&cx.world);
-        let n = c.spec.n;
-        vec![Drawable::Points {
-            key: "cloth",
-            shape: vec![n, n, 3],
-            points: c
-                .positions()
-                .iter()
-                .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])
-                .collect(),
-        }]
+    /// Nothing of its own: the world draws the cloth.
+    fn draw(&self, _cx: &Cx<ClothParams>) -> Vec<Drawable> {
+        Vec::new()
     }
 
     /// The default cloth flat on the table, the four fingertips pressing on it (the cloth

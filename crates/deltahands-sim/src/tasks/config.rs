@@ -30,6 +30,10 @@ impl<T: Serialize + DeserializeOwned + Default + Clone + Debug + Send + Sync + '
 {
 }
 
+/// The default control period, s (20 Hz): the tasks' `control_dt` and the throughput
+/// measurements' env step.
+pub const CONTROL_DT: f64 = 0.05;
+
 /// The settings every task shares.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -41,7 +45,7 @@ pub struct Common {
     pub action_mode: ActionMode,
     /// Include the privileged observation terms (what a real DeltaHand cannot sense).
     pub privileged: bool,
-    /// Control period, s (0.05: 20 Hz).
+    /// Control period, s ([`CONTROL_DT`], 0.05: 20 Hz).
     pub control_dt: f64,
     /// Time limit in env steps; `None` (null) picks the task's default for its level.
     pub max_episode_steps: Option<NonZeroUsize>,
@@ -58,7 +62,7 @@ impl Default for Common {
             control: Control::Actuators,
             action_mode: ActionMode::Absolute,
             privileged: true,
-            control_dt: 0.05,
+            control_dt: CONTROL_DT,
             max_episode_steps: None,
             action_penalty: 0.01,
             physics: PhysicsParams::default(),

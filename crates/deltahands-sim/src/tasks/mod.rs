@@ -158,7 +158,8 @@ pub trait Task: Sized + Send + Serialize + DeserializeOwned + 'static {
     fn observe(&self, cx: &Cx<Self::Params>, part: Part, w: &mut ObsWriter);
     /// The task's state for scripted policies (named values, SI units).
     fn state(&self, cx: &Cx<Self::Params>) -> Vec<(&'static str, Value)>;
-    /// The task's bodies for a renderer (the hand is drawn from the world).
+    /// The task's bodies for a renderer (the hand and the world's extra bodies, such as a
+    /// cloth or a cable, are drawn from the world).
     fn draw(&self, cx: &Cx<Self::Params>) -> Vec<Drawable>;
     /// One world of the task's held situation for the physics-only throughput ceiling
     /// (the hand holding the object still), with no task logic.

@@ -244,9 +244,11 @@ impl<T: Task> AnyBatch for BatchEnv<T> {
     }
     fn render(&self, i: usize) -> RenderView<'_> {
         let e = self.env(i);
+        let mut bodies = e.task().draw(e.cx());
+        e.world().draw_extras(&mut bodies);
         RenderView {
             world: e.world(),
-            bodies: e.task().draw(e.cx()),
+            bodies,
         }
     }
     fn marker_observation(&self) -> Vec<f32> {

@@ -36,11 +36,13 @@ pub enum Drawable {
         colour: [u8; 3],
         wire: bool,
     },
-    /// Points of a deformable body under `key` of the render state (the cloth's particle
-    /// grid, shape (n, n, 3)), m.
+    /// Points under `key` of the render state (the cloth's particle grid, shape
+    /// (n, n, 3); a goal curve), m; with a radius (the cable's particles), m, that under
+    /// `<key>_radius`.
     Points {
         key: &'static str,
         shape: Vec<usize>,
         points: Vec<f64>,
+        radius: Option<f64>,
     },
 }

@@ -1,5 +1,5 @@
 //! An env's saved state: everything of one env that changes as it steps (the world's
-//! rapier sets, actuators, thread, cloth and cable, the driver's targets and wrist, the task's
+//! rapier sets, actuators, extra bodies (thread, cloth, cable), the driver's targets and wrist, the task's
 //! goals and counters, the random generator and the steps taken in the episode), as
 //! versioned bytes (postcard). Restoring it into an env of the same task, hand and config
 //! continues bit for bit as the original would; restoring into another raises an error
@@ -14,8 +14,9 @@ use super::driver::DriverState;
 use super::{Task, TaskConfig};
 use crate::world::Snapshot;
 
-/// The format of the bytes; bumped whenever what they hold changes.
-pub const STATE_VERSION: u32 = 2;
+/// The format of the bytes; bumped whenever what they hold changes (3: the world's extra
+/// bodies as one list, the thread's handles in it).
+pub const STATE_VERSION: u32 = 3;
 const MAGIC: [u8; 4] = *b"DHST";
 
 /// What a state was taken from, checked before the rest is read.

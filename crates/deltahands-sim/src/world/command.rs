@@ -76,8 +76,8 @@ impl World {
     /// Apply an external force (N) and torque (N m), world frame, to object i for the
     /// next step only.
     pub fn push_object(&mut self, i: usize, force: Vector3<f64>, torque: Vector3<f64>) {
-        if self.s.thread.is_some_and(|t| t.spec.cap == i) {
-            self.cap_push = torque;
+        for b in self.s.extras.iter_mut() {
+            b.pushed(i, &torque);
         }
         let b = &mut self.s.bodies[self.h.objects[i]];
         b.reset_forces(true);
@@ -132,12 +132,12 @@ impl World {
 
     /// Lay a cloth on the table (replacing any); it is part of the snapshot from now on.
     pub fn set_cloth(&mut self, cloth: Option<Cloth>) {
-        self.s.cloth = cloth;
+        self.set_extra(cloth);
     }
 
     /// Lay a cable on the table (replacing any); it is part of the snapshot from now on.
     pub fn set_cable(&mut self, cable: Option<Cable>) {
-        self.s.cable = cable;
+        self.set_extra(cable);
     }
 
     /// Corrupt the state on purpose (tests of error handling).

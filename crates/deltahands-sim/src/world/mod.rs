@@ -11,11 +11,13 @@
 //!
 //! This module holds the world's state; its submodules what is done with it: `params`
 //! the physical parameters, `build` the construction, `command` the commands, resets and
-//! randomisation, `step` the physics step, `sense` the readings, `thread_drive` the screw
-//! thread's bodies and friction law, `snapshot` the state that steps.
+//! randomisation, `step` the physics step, `sense` the readings, `extras` the bodies beyond
+//! rapier's (a screw thread, a cloth, a cable: one registered kind each), `thread_drive` the
+//! screw thread's bodies and friction law, `snapshot` the state that steps.
 
 mod build;
 mod command;
+mod extras;
 mod params;
 mod sense;
 mod snapshot;
@@ -27,10 +29,11 @@ use deltahands_core::Hand;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
+pub use build::palm_plate_half;
+pub use extras::{Extra, ExtraBody, Extras, Member};
 pub use params::PhysicsParams;
 pub use snapshot::Snapshot;
-
-use thread_drive::ThreadHandles;
+pub use thread_drive::ScrewThread;
 
 struct Handles {
     palm: RigidBodyHandle,
@@ -39,7 +42,6 @@ struct Handles {
     joints: Vec<ImpulseJointHandle>,
     objects: Vec<RigidBodyHandle>,
     object_colliders: Vec<ColliderHandle>,
-    thread: Option<ThreadHandles>,
     table_collider: Option<ColliderHandle>,
 }
 
@@ -60,8 +62,6 @@ pub struct World {
     tip_inertia: f64,
     /// Finger frames in the hand frame, as isometries.
     finger_isos: Vec<Isometry3<f64>>,
-    /// External torque pushed on a threaded cap for the next step (tests), N m.
-    cap_push: Vector3<f64>,
     /// Physics steps in which the compliance's hard stop moved some fingertip back
     /// (a diagnostic of this world object; not part of the snapshot).
     hard_stops: u64,

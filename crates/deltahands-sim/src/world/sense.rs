@@ -78,23 +78,22 @@ impl World {
     }
 
     pub fn cloth(&self) -> Option<&Cloth> {
-        self.s.cloth.as_ref()
+        self.extra()
     }
 
     pub fn cable(&self) -> Option<&Cable> {
-        self.s.cable.as_ref()
+        self.extra()
     }
 
-    /// Whether the world holds a deformable body (a cloth or a cable), stepped after rapier
-    /// with the fingertips' motions.
+    /// Whether the world holds a deformable body (an extra body that follows the
+    /// fingertips, such as a cloth or a cable), stepped after rapier with their motions.
     pub fn has_deformable(&self) -> bool {
-        self.s.cloth.is_some() || self.s.cable.is_some()
+        self.s.extras.iter().any(|b| b.follows_tips())
     }
 
-    /// Substeps the deformable bodies have taken (the cloth's and the cable's).
+    /// Substeps the deformable bodies have taken, summed over them.
     pub fn deformable_substeps(&self) -> u64 {
-        self.s.cloth.as_ref().map_or(0, |c| c.substeps)
-            + self.s.cable.as_ref().map_or(0, |c| c.substeps)
+        self.s.extras.iter().map(|b| b.substeps()).sum()
     }
 
     /// Why the world stopped, if it did: the episode must end.

@@ -4,11 +4,8 @@ use nalgebra::{Isometry3, Vector3};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::World;
+use super::{Extras, World};
 use crate::actuator::Actuator;
-use crate::cable::Cable;
-use crate::cloth::Cloth;
-use crate::thread::ThreadState;
 
 /// The rapier state of a world and everything else that changes as it steps: cloning it
 /// is a snapshot, serialising it (rapier's `serde-serialize`) the world part of an env's
@@ -29,11 +26,37 @@ pub struct Snapshot {
     pub(super) tip_force: Vec<Vector3<f64>>,
     pub(super) time: f64,
     pub(super) error: Option<String>,
-    pub(super) thread: Option<ThreadState>,
-    /// A cloth on the table ([`crate::cloth`]), stepped after rapier.
-    pub(super) cloth: Option<Cloth>,
-    /// A cable on the table ([`crate::cable`]), stepped after rapier (and the cloth).
-    pub(super) cable: Option<Cable>,
+    /// The bodies beyond rapier's (a screw thread, a cloth, a cable), in the order of
+    /// their kinds' registration ([`super::extras`]).
+    pub(super) extras: Extras,
+}
+
+impl Snapshot {
+    /// The state of a world just built from these sets: nothing has stepped, no actuator,
+    /// palm pose, tip force or extra body yet (the builder sets them).
+    pub(super) fn new(
+        bodies: RigidBodySet,
+        colliders: ColliderSet,
+        joints: ImpulseJointSet,
+    ) -> Snapshot {
+        Snapshot {
+            bodies,
+            colliders,
+            joints,
+            multibody: MultibodyJointSet::new(),
+            islands: IslandManager::new(),
+            broad_phase: BroadPhaseBvh::new(),
+            narrow_phase: NarrowPhase::new(),
+            soft: SoftBodySet::new(),
+            actuators: Vec::new(),
+            palm: Isometry3::identity(),
+            palm_target: Isometry3::identity(),
+            tip_force: Vec::new(),
+            time: 0.0,
+            error: None,
+            extras: Extras::default(),
+        }
+    }
 }
 
 impl World {

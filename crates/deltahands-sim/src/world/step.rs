@@ -93,7 +93,7 @@ impl World {
         }
         self.update_fingers();
         self.move_palm(dt);
-        self.drive_thread();
+        self.with_extras(|b, w| b.before_rapier(w));
         // With a deformable body each fingertip's sweep over the step (on the stack: the
         // step path does not allocate).
         let n_motions = if self.has_deformable() {
@@ -142,7 +142,7 @@ impl World {
             }
         }
         self.hard_stop();
-        self.track_thread(dt);
+        self.with_extras(|b, w| b.after_rapier(w, dt));
         // With a deformable body, the same pass over the tips' contacts gives each tip's
         // squeeze: its normal force against the table or another tip.
         let motions = &mut motions[..n_motions];
@@ -153,11 +153,8 @@ impl World {
         // The deformable bodies follow rapier's step: each fingertip sphere sweeps from where
         // it was to where it is now.
         let g = self.params.gravity;
-        if let Some(cloth) = self.s.cloth.as_mut() {
-            cloth.step(dt, g, motions);
-        }
-        if let Some(cable) = self.s.cable.as_mut() {
-            cable.step(dt, g, motions);
+        for b in self.s.extras.iter_mut() {
+            b.follow_tips(dt, g, motions);
         }
         self.steps_since_sense += 1;
         self.check();
@@ -227,16 +224,7 @@ impl World {
         self.find_error();
         if let Some(e) = &self.s.error {
             if std::env::var_os("DELTAHANDS_LOG_PHYSICS_ERRORS").is_some() {
-                let detail = self.s.cable.as_ref().map(|c| {
-                    let x = c.positions();
-                    let rest = c.spec.spacing() as f32;
-                    let (i, e) = (0..x.len() - 1)
-                        .map(|i| (i, (x[i + 1] - x[i]).norm() / rest - 1.0))
-                        .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
-                    let held: Vec<(u32, usize)> =
-                        c.attachments().iter().map(|a| (a.particle, a.tip)).collect();
-                    format!(" (longest link {i}: +{:.0}%; held (particle, tip): {held:?}; particles {:?} {:?})", 100.0 * e, x[i], x[i + 1])
-                });
+                let detail = self.s.extras.iter().find_map(|b| b.error_detail());
                 eprintln!(
                     "deltahands physics error: {e}{}",
                     detail.unwrap_or_default()
@@ -252,29 +240,9 @@ impl World {
         }
         let palm = self.s.palm.translation.vector;
         let limit = self.params.escape_distance;
-        if let Some(c) = &self.s.cloth {
-            if !c.is_finite() {
-                self.s.error = Some("non-finite cloth state".into());
-                return;
-            }
-        }
-        if let Some(c) = &self.s.cable {
-            if !c.is_finite() {
-                self.s.error = Some("non-finite cable state".into());
-                return;
-            }
-            // The allocation-free bound first (it counts pinched links too, which a pinch
-            // only squashes); the exact figure only when it is exceeded.
-            let torn = c.max_link_stretch() > crate::cable::TORN_STRETCH;
-            let stretch = if torn { c.stretch().0 } else { 0.0 };
-            if stretch > crate::cable::TORN_STRETCH {
-                self.s.error = Some(format!(
-                    "cable torn: a link stretched by {:.0}% (the solver's limit is {:.0}%)",
-                    100.0 * stretch,
-                    100.0 * crate::cable::TORN_STRETCH
-                ));
-                return;
-            }
+        if let Some(e) = self.s.extras.iter().find_map(|b| b.error()) {
+            self.s.error = Some(e);
+            return;
         }
         for &b in self.h.tips.iter().chain(&self.h.objects) {
             let body = &self.s.bodies[b];

@@ -5,6 +5,9 @@
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
+use serde::{Deserialize, Serialize};
+
+use super::extras::ExtraBody;
 use super::World;
 use crate::convert;
 use crate::thread::{twist, wrap, ThreadPhase, ThreadSpec, ThreadState};
@@ -13,11 +16,23 @@ use crate::thread::{twist, wrap, ThreadPhase, ThreadSpec, ThreadState};
 /// module moves along the helix (so the solver sees the cap's real motion), and a joint
 /// between bottle and cap that only filters their contacts while the cap is on the neck
 /// (and guides it up the neck once released).
-#[derive(Clone, Copy)]
-pub(super) struct ThreadHandles {
+#[derive(Clone, Copy, Serialize, Deserialize)]
+struct ThreadHandles {
     nut: RigidBodyHandle,
     lock: ImpulseJointHandle,
     neck: ImpulseJointHandle,
+}
+
+/// A screw thread in a world (an extra body, [`super::extras`]): its state, the bodies
+/// and joints that carry the cap, and any torque pushed on the cap for the next step.
+#[derive(Clone, Serialize, Deserialize)]
+pub struct ScrewThread {
+    /// The thread's state ([`crate::thread`]).
+    pub state: ThreadState,
+    handles: ThreadHandles,
+    /// External torque pushed on the cap for the next step (tests), N m (not saved).
+    #[serde(skip, default = "Vector3::zeros")]
+    push: Vector3<f64>,
 }
 
 /// Distance a fingertip may move along the cap's surface and still stick, m.
@@ -42,7 +57,7 @@ pub(super) fn attach(
     bodies: &mut RigidBodySet,
     joints: &mut ImpulseJointSet,
     objects: &[RigidBodyHandle],
-) -> (ThreadHandles, ThreadState) {
+) -> ScrewThread {
     let (bottle, cap) = (objects[t.bottle], objects[t.cap]);
     // Off the thread the cap spins on the smooth neck; a little damping (1/s) stands
     // for the neck's friction.
@@ -68,46 +83,40 @@ pub(super) fn attach(
         .contacts_enabled(false)
         .build();
     let neck = joints.insert(bottle, cap, neck, true);
-    (ThreadHandles { nut, lock, neck }, ThreadState::new(t))
+    ScrewThread {
+        state: ThreadState::new(t),
+        handles: ThreadHandles { nut, lock, neck },
+        push: Vector3::zeros(),
+    }
 }
 
-impl World {
-    /// The thread's state, if the scene has one.
-    pub fn thread(&self) -> Option<&ThreadState> {
-        self.s.thread.as_ref()
+impl ExtraBody for ScrewThread {
+    fn before_rapier(&mut self, w: &mut World) {
+        self.drive(w);
     }
-
-    /// Set the thread's friction torques, N m (per-episode randomisation).
-    pub fn set_thread_friction(&mut self, static_torque: f64, kinetic_torque: f64) {
-        if let Some(t) = &mut self.s.thread {
-            t.spec.static_torque = static_torque;
-            t.spec.kinetic_torque = kinetic_torque.min(static_torque);
+    fn after_rapier(&mut self, w: &mut World, dt: f64) {
+        self.track(w, dt);
+    }
+    fn pushed(&mut self, object: usize, torque: &Vector3<f64>) {
+        if self.state.spec.cap == object {
+            self.push = *torque;
         }
     }
-
-    /// Lift of the cap's anchor above the bottle's seat along the bottle axis, m.
-    pub fn thread_lift(&self) -> f64 {
-        let (Some(t), Some(_)) = (&self.s.thread, self.h.thread) else {
-            return 0.0;
-        };
-        cap_lift(
-            &t.spec,
-            &self.object_pose(t.spec.bottle),
-            &self.object_pose(t.spec.cap),
-        )
+    fn describe(&self) -> String {
+        "a screw thread".into()
     }
+}
 
+impl ScrewThread {
     /// Before a step: lock the cap on the helix at its commanded angle, moved by the
     /// friction law.
-    pub(super) fn drive_thread(&mut self) {
-        let (Some(t), Some(h)) = (&mut self.s.thread, self.h.thread) else {
-            return;
-        };
+    fn drive(&mut self, w: &mut World) {
+        let (t, h) = (&mut self.state, self.handles);
         if t.phase != ThreadPhase::Engaged {
             return;
         }
         let spec = t.spec;
-        let dt = self.params.schedule.dt;
+        let dt = w.params.schedule.dt;
         // The torque the fingers and any push applied to the cap last step.
         let tau = t.torque;
         if !t.sliding && tau.abs() > spec.static_torque {
@@ -130,51 +139,43 @@ impl World {
         // The nut carries the cap along the helix; as a kinematic body it has the velocity
         // of this motion, which the contacts with the fingers see.
         let lift = spec.lift_at(t.target);
-        let bottle = convert::na_pose(self.s.bodies[self.h.objects[spec.bottle]].position());
+        let bottle = convert::na_pose(w.s.bodies[w.h.objects[spec.bottle]].position());
         let nut = bottle
             * Translation3::from(Vector3::from(spec.bottle_anchor) + Vector3::z() * lift)
             * UnitQuaternion::from_euler_angles(0.0, 0.0, t.target);
-        self.s.bodies[h.nut].set_next_kinematic_position(convert::pose(&nut));
+        w.s.bodies[h.nut].set_next_kinematic_position(convert::pose(&nut));
 
         // A free-standing bottle feels the reaction of what holds the cap (one step late).
-        if self.s.bodies[self.h.objects[spec.bottle]].is_dynamic() {
-            let j = self.s.joints.get(h.lock).expect("thread lock");
-            let k = self.integration.num_solver_iterations as f32 / (2.0 * dt as f32);
+        if w.s.bodies[w.h.objects[spec.bottle]].is_dynamic() {
+            let j = w.s.joints.get(h.lock).expect("thread lock");
+            let k = w.integration.num_solver_iterations as f32 / (2.0 * dt as f32);
             let rot = convert::quat(&nut.rotation);
             let f = rot * Vector::new(j.impulses[0], j.impulses[1], j.impulses[2]) * k;
             let tq = rot * Vector::new(j.impulses[3], j.impulses[4], j.impulses[5]) * k;
-            let b = &mut self.s.bodies[self.h.objects[spec.bottle]];
+            let b = &mut w.s.bodies[w.h.objects[spec.bottle]];
             b.add_force_at_point(f, convert::vec(&nut.translation.vector), true);
             b.add_torque(tq, true);
         }
     }
 
     /// After a step: unwrap the cap angle and move through the thread's phases.
-    pub(super) fn track_thread(&mut self, dt: f64) {
-        let Some(h) = self.h.thread else {
-            return;
-        };
-        let Some(t) = &mut self.s.thread else {
-            return;
-        };
-        let spec = t.spec;
-        let bottle = &self.s.bodies[self.h.objects[spec.bottle]];
-        let cap = &self.s.bodies[self.h.objects[spec.cap]];
+    fn track(&mut self, w: &mut World, dt: f64) {
+        let h = self.handles;
+        let spec = self.state.spec;
+        let bottle = &w.s.bodies[w.h.objects[spec.bottle]];
+        let cap = &w.s.bodies[w.h.objects[spec.cap]];
         let qb = convert::na_quat(*bottle.rotation());
         let qc = convert::na_quat(*cap.rotation());
         let tw = twist(&qb, &qc);
         // The torque on the cap: the fingers' (from their compliance springs, not from
         // rapier's contact or joint impulses, whose position-correcting pass reports
         // friction that moves nothing) plus any external push.
-        let pushed = self.cap_push.dot(&crate::thread::axis(&qb));
-        self.cap_push = Vector3::zeros();
-        let (mut anchors, cap_angle) = self.s.thread.as_ref().map_or(([None; 6], 0.0), |t| {
-            (t.anchors, t.angle + wrap(tw - t.last_twist))
-        });
-        let fingers = self.finger_torque_on_cap(&spec, &mut anchors, cap_angle);
-        let Some(t) = &mut self.s.thread else {
-            return;
-        };
+        let pushed = self.push.dot(&crate::thread::axis(&qb));
+        self.push = Vector3::zeros();
+        let mut anchors = self.state.anchors;
+        let cap_angle = self.state.angle + wrap(tw - self.state.last_twist);
+        let fingers = w.finger_torque_on_cap(&spec, &mut anchors, cap_angle);
+        let t = &mut self.state;
         t.anchors = anchors;
         t.torque = if t.phase == ThreadPhase::Engaged {
             fingers + pushed
@@ -190,13 +191,12 @@ impl World {
             t.sliding = false;
             // Off the thread: the nut lets go; the neck guides the cap (x, y and tilt held),
             // free to turn and to rise, resting on the last thread.
-            self.s
-                .joints
+            w.s.joints
                 .get_mut(h.lock, true)
                 .expect("thread lock")
                 .data
                 .locked_axes = JointAxesMask::empty();
-            let joint = &mut self.s.joints.get_mut(h.neck, true).expect("neck").data;
+            let joint = &mut w.s.joints.get_mut(h.neck, true).expect("neck").data;
             joint.locked_axes = JointAxesMask::LIN_X
                 | JointAxesMask::LIN_Y
                 | JointAxesMask::ANG_X
@@ -212,7 +212,7 @@ impl World {
             );
             if lift > spec.lift_at(spec.release_angle()) + spec.skirt {
                 t.phase = ThreadPhase::Free;
-                let joint = &mut self.s.joints.get_mut(h.neck, true).expect("neck").data;
+                let joint = &mut w.s.joints.get_mut(h.neck, true).expect("neck").data;
                 joint.locked_axes = JointAxesMask::empty();
                 joint.limit_axes = JointAxesMask::empty();
                 joint.motor_axes = JointAxesMask::empty();
@@ -220,9 +220,37 @@ impl World {
                 // A free cap falling back onto the neck (0.5 m/s: 5 mm per step) must meet
                 // it: predict its contacts 10 mm ahead (rapier's default is 0.02 mm here).
                 // Only from now on: on the thread the prediction only adds contacts to solve.
-                self.s.bodies[self.h.objects[spec.cap]].set_soft_ccd_prediction(0.01);
+                w.s.bodies[w.h.objects[spec.cap]].set_soft_ccd_prediction(0.01);
             }
         }
+    }
+}
+
+impl World {
+    /// The thread's state, if the scene has one.
+    pub fn thread(&self) -> Option<&ThreadState> {
+        self.extra::<ScrewThread>().map(|t| &t.state)
+    }
+
+    /// Set the thread's friction torques, N m (per-episode randomisation).
+    pub fn set_thread_friction(&mut self, static_torque: f64, kinetic_torque: f64) {
+        if let Some(t) = self.s.extras.get_mut::<ScrewThread>() {
+            let t = &mut t.state;
+            t.spec.static_torque = static_torque;
+            t.spec.kinetic_torque = kinetic_torque.min(static_torque);
+        }
+    }
+
+    /// Lift of the cap's anchor above the bottle's seat along the bottle axis, m.
+    pub fn thread_lift(&self) -> f64 {
+        let Some(t) = self.thread() else {
+            return 0.0;
+        };
+        cap_lift(
+            &t.spec,
+            &self.object_pose(t.spec.bottle),
+            &self.object_pose(t.spec.cap),
+        )
     }
 
     /// Torque about the bottle axis that the fingertips touching the cap apply to it, N m,

@@ -474,23 +474,15 @@ impl Task for CableTask {
         ]
     }
 
-    fn draw(&self, cx: &Cx<CableParams>) -> Vec<Drawable> {
-        let c = cable(&cx.world);
-        let flat = |x: &[V]| -> Vec<f64> {
-            x.iter()
-                .flat_map(|p| [p.x as f64, p.y as f64, p.z as f64])
-                .collect()
-        };
-        let mut v = vec![Drawable::Points {
-            key: "cable",
-            shape: vec![c.num_particles(), 3],
-            points: flat(c.positions()),
-        }];
+    /// The goal curve (the world draws the cable).
+    fn draw(&self, _cx: &Cx<CableParams>) -> Vec<Drawable> {
+        let mut v = Vec::new();
         if !self.goal.is_empty() {
             v.push(Drawable::Points {
                 key: "cable_goal",
                 shape: vec![self.goal.len(), 3],
-                points: flat(&self.goal),
+                points: crate::cable::flat_points(&self.goal),
+                radius: None,
             });
         }
         v
