@@ -19,9 +19,14 @@ from ._arrays import as_f64
 from .errors import ArgumentError, UnknownNameError
 from .hands import resolve_hand
 
-#: The paper's hands, in its order of comparison, and its friction coefficient.
+#: The sampler's and the metric's defaults, as the Rust grasp crate sets them: ``mu``,
+#: ``cone_edges``, ``actuator_range`` (m), ``squeeze`` (m), ``contact_tolerance`` (m),
+#: ``heights``, ``yaws`` (rad), ``palm_clearance`` (m).
+DEFAULTS = dict(_native.grasp_defaults())
+#: The paper's hands, in its order of comparison, and its friction coefficient (the
+#: default ``mu``).
 PAPER_HANDS = ("paper-5", "paper-9", "paper-12")
-PAPER_MU = 0.5
+PAPER_MU = DEFAULTS["mu"]
 #: The paper's Table I: force closures out of 20,000 samples and mean Q_LRW, per object
 #: (its objects are unnamed), 5- then 9-actuator hand.
 PAPER_FORCE_CLOSURES = {
@@ -46,13 +51,14 @@ def object_info(name: str) -> dict:
     return dict(_native.grasp_object(name))
 
 
-def quality(points, normals, center, rho, mu: float = PAPER_MU, cone_edges: int = 8):
+def quality(points, normals, center, rho, mu: float | None = None, cone_edges: int | None = None):
     """Force closure and epsilon (``Q_LRW``) of a grasp, or of a batch of grasps.
 
     ``points`` and ``normals`` are (n, 3), or (B, n, 3) for B grasps of n contacts;
     normals are unit vectors pointing into the object. ``center`` is the object's centre
     of mass, (3,) or (B, 3); ``rho`` its largest centre-to-surface distance, a float or
-    (B,). Returns ``(force_closure, epsilon)``: a bool and a float, or arrays of B.
+    (B,). ``mu`` and ``cone_edges`` default (None) to ``DEFAULTS``. Returns
+    ``(force_closure, epsilon)``: a bool and a float, or arrays of B.
     """
     p = as_f64(points, "points")
     n = as_f64(normals, "normals")
@@ -74,12 +80,17 @@ def quality(points, normals, center, rho, mu: float = PAPER_MU, cone_edges: int 
         r = np.full(b, float(r[0]))
     if r.shape != (b,):
         raise ArgumentError(f"argument `rho`: expected a float or shape ({b},), got {r.shape}")
-    if isinstance(mu, bool) or not isinstance(mu, (int, float)):
+    if mu is not None and (isinstance(mu, bool) or not isinstance(mu, (int, float))):
         raise ArgumentError(f"argument `mu`: expected a number >= 0, got {mu!r}")
-    if isinstance(cone_edges, bool) or not isinstance(cone_edges, (int, np.integer)) or cone_edges < 3:
+    if cone_edges is not None and (isinstance(cone_edges, bool) or not isinstance(cone_edges, (int, np.integer)) or cone_edges < 3):
         raise ArgumentError(f"argument `cone_edges`: expected an integer >= 3, got {cone_edges!r}")
     fc, eps = _native.grasp_quality(
-        np.ascontiguousarray(p), np.ascontiguousarray(n), np.ascontiguousarray(c), np.ascontiguousarray(r), float(mu), int(cone_edges)
+        np.ascontiguousarray(p),
+        np.ascontiguousarray(n),
+        np.ascontiguousarray(c),
+        np.ascontiguousarray(r),
+        None if mu is None else float(mu),
+        None if cone_edges is None else int(cone_edges),
     )
     if single:
         return bool(fc[0]), float(eps[0])
@@ -108,7 +119,7 @@ def evaluate(hand, obj: str, samples: int = 20_000, seed: int = 0, progress=None
     """Table I figures of one hand (a ``parse_hand`` string or a HandSpec) on one object.
 
     ``params`` go to the sampler: ``mu``, ``cone_edges``, ``actuator_range`` (m),
-    ``squeeze`` (m), ``contact_tolerance`` (m). ``progress`` is called with the number of
+    ``squeeze`` (m), ``contact_tolerance`` (m); each left out is ``DEFAULTS``'. ``progress`` is called with the number of
     samples done after each chunk.
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
@@ -174,7 +185,7 @@ def table(hands=PAPER_HANDS, objs=None, samples: int = 20_000, seed: int = 0, pr
         "objects": objs,
         "samples": samples,
         "seed": seed,
-        "params": {"mu": PAPER_MU, "cone_edges": 8, **params},
+        "params": {"mu": DEFAULTS["mu"], "cone_edges": DEFAULTS["cone_edges"], **params},
         "threads": _threads(),
         "wall_time_s": time.perf_counter() - t0,
         "cells": cells,

@@ -19,9 +19,38 @@ fn v3(d: &[f64]) -> Vector3<f64> {
     Vector3::new(d[0], d[1], d[2])
 }
 
-/// Force closure and epsilon of B grasps of n contacts each: points and normals
-/// (B, n, 3), centres (B, 3), rho (B,). Returns (force_closure (B,), epsilon (B,)).
+/// The metric's parameters: the grasp crate's defaults where `None`.
+fn metric_params(mu: Option<f64>, cone_edges: Option<usize>) -> MetricParams {
+    let d = MetricParams::default();
+    MetricParams {
+        mu: mu.unwrap_or(d.mu),
+        cone_edges: cone_edges.unwrap_or(d.cone_edges),
+    }
+}
+
+/// The sampler's defaults (those of `deltahands-grasp`, the one place they are set): a
+/// dict with `mu`, `cone_edges`, `actuator_range` (m), `squeeze` (m), `contact_tolerance`
+/// (m), `heights`, `yaws` (rad) and `palm_clearance` (m).
 #[pyfunction]
+fn grasp_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let p = SamplingParams::default();
+    let d = PyDict::new(py);
+    d.set_item("mu", p.metric.mu)?;
+    d.set_item("cone_edges", p.metric.cone_edges)?;
+    d.set_item("actuator_range", p.actuator_range)?;
+    d.set_item("squeeze", p.squeeze)?;
+    d.set_item("contact_tolerance", p.contact_tolerance)?;
+    d.set_item("heights", p.heights)?;
+    d.set_item("yaws", p.yaws.clone())?;
+    d.set_item("palm_clearance", p.palm_clearance)?;
+    Ok(d)
+}
+
+/// Force closure and epsilon of B grasps of n contacts each: points and normals
+/// (B, n, 3), centres (B, 3), rho (B,); `mu` and `cone_edges` default (None) to
+/// `grasp_defaults()`'s. Returns (force_closure (B,), epsilon (B,)).
+#[pyfunction]
+#[pyo3(signature = (points, normals, centers, rho, mu=None, cone_edges=None))]
 #[allow(clippy::type_complexity)]
 fn grasp_quality<'py>(
     py: Python<'py>,
@@ -29,10 +58,10 @@ fn grasp_quality<'py>(
     normals: &Bound<'py, PyAny>,
     centers: &Bound<'py, PyAny>,
     rho: &Bound<'py, PyAny>,
-    mu: f64,
-    cone_edges: usize,
+    mu: Option<f64>,
+    cone_edges: Option<usize>,
 ) -> PyResult<(Bound<'py, PyArrayDyn<bool>>, Bound<'py, PyArrayDyn<f64>>)> {
-    let params = MetricParams { mu, cone_edges };
+    let params = metric_params(mu, cone_edges);
     params.check().py()?;
     let (p, plead) = batch(points, "points", &[3])?;
     let (n, nlead) = batch(normals, "normals", &[3])?;
@@ -117,19 +146,21 @@ fn grasp_object<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>
     Ok(d)
 }
 
+/// The sampler's parameters: the grasp crate's defaults where `None`.
 fn sampling_params(
-    mu: f64,
-    cone_edges: usize,
-    actuator_range: f64,
-    squeeze: f64,
-    contact_tolerance: f64,
+    mu: Option<f64>,
+    cone_edges: Option<usize>,
+    actuator_range: Option<f64>,
+    squeeze: Option<f64>,
+    contact_tolerance: Option<f64>,
 ) -> PyResult<SamplingParams> {
+    let d = SamplingParams::default();
     let p = SamplingParams {
-        actuator_range,
-        squeeze,
-        contact_tolerance,
-        metric: MetricParams { mu, cone_edges },
-        ..SamplingParams::default()
+        actuator_range: actuator_range.unwrap_or(d.actuator_range),
+        squeeze: squeeze.unwrap_or(d.squeeze),
+        contact_tolerance: contact_tolerance.unwrap_or(d.contact_tolerance),
+        metric: metric_params(mu, cone_edges),
+        ..d
     };
     p.check().py()?;
     Ok(p)
@@ -139,9 +170,10 @@ fn sampling_params(
 /// `force_closure`, `epsilon`, `contacts` (number of touching tips), `pose`,
 /// `touching` (count, N), `points` and `normals` (count, N, 3; NaN where a tip does not
 /// touch), `actuators` (count, m); and per pose `height`, `yaw`, `first_touch`,
-/// `last_touch` (radius latents, NaN where the open hand cuts the object).
+/// `last_touch` (radius latents, NaN where the open hand cuts the object). The sampler's
+/// parameters default (None) to `grasp_defaults()`'s.
 #[pyfunction]
-#[pyo3(signature = (hand, object, seed, start, count, space="actuators", mu=0.5, cone_edges=8, actuator_range=0.004, squeeze=0.005, contact_tolerance=0.001))]
+#[pyo3(signature = (hand, object, seed, start, count, space="actuators", mu=None, cone_edges=None, actuator_range=None, squeeze=None, contact_tolerance=None))]
 #[allow(clippy::too_many_arguments)]
 fn grasp_samples<'py>(
     py: Python<'py>,
@@ -151,11 +183,11 @@ fn grasp_samples<'py>(
     start: usize,
     count: usize,
     space: &str,
-    mu: f64,
-    cone_edges: usize,
-    actuator_range: f64,
-    squeeze: f64,
-    contact_tolerance: f64,
+    mu: Option<f64>,
+    cone_edges: Option<usize>,
+    actuator_range: Option<f64>,
+    squeeze: Option<f64>,
+    contact_tolerance: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let params = sampling_params(mu, cone_edges, actuator_range, squeeze, contact_tolerance)?;
     let obj = ycb(object).py()?;
@@ -167,8 +199,20 @@ fn grasp_samples<'py>(
             Ok((poses, s))
         })
     })?;
-    let nf = gh.hand.num_fingers();
-    let m = gh.hand.num_actuators();
+    let (nf, m) = (gh.hand.num_fingers(), gh.hand.num_actuators());
+    let d = sample_columns(py, &samples, count, nf, m)?;
+    pose_columns(&d, &poses)?;
+    Ok(d)
+}
+
+/// The per-sample arrays of `grasp_samples` (`count` samples, N fingers, m actuators).
+fn sample_columns<'py>(
+    py: Python<'py>,
+    samples: &[deltahands_grasp::Sample],
+    count: usize,
+    nf: usize,
+    m: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let col = |f: &dyn Fn(&deltahands_grasp::Sample) -> f64| samples.iter().map(f).collect();
     d.set_item(
@@ -238,6 +282,12 @@ fn grasp_samples<'py>(
             samples.iter().flat_map(|s| s.actuators.clone()).collect(),
         ),
     )?;
+    Ok(d)
+}
+
+/// The per-pose arrays of `grasp_samples`, added to `d`.
+fn pose_columns(d: &Bound<'_, PyDict>, poses: &[deltahands_grasp::PalmPose]) -> PyResult<()> {
+    let py = d.py();
     let np = poses.len();
     d.set_item(
         "height",
@@ -257,10 +307,11 @@ fn grasp_samples<'py>(
             .collect();
         d.set_item(name, out(py, &[np], &[], touch))?;
     }
-    Ok(d)
+    Ok(())
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(grasp_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(grasp_quality, m)?)?;
     m.add_function(wrap_pyfunction!(grasp_objects, m)?)?;
     m.add_function(wrap_pyfunction!(grasp_object, m)?)?;
