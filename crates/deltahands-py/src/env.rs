@@ -671,6 +671,15 @@ fn substep_cost(
     .py()
 }
 
+/// Descriptions of the deformable bodies of a task's ceiling scene, the bodies whose
+/// substeps `substep_cost` times (e.g. `["one 20 x 20 cloth"]`); empty for a task without
+/// one.
+#[pyfunction]
+fn substep_bodies(task: &str, hand: &PyHandSpec) -> PyResult<Vec<String>> {
+    let world = (find(task).py()?.ceiling_world)(&hand.hand).py()?;
+    Ok(world.describe_deformables())
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyBatch>()?;
     m.add_function(wrap_pyfunction!(make_batch, m)?)?;
@@ -680,5 +689,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(time_limit, m)?)?;
     m.add_function(wrap_pyfunction!(physics_ceiling, m)?)?;
     m.add_function(wrap_pyfunction!(substep_cost, m)?)?;
+    m.add_function(wrap_pyfunction!(substep_bodies, m)?)?;
     Ok(())
 }
