@@ -9,7 +9,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::inertia::Inertial;
-use super::mechanism::{Body, Mechanism, LINK_HINGE_RANGE};
+use super::mechanism::{Body, Finger, Leg, Link, Mechanism, LINK_HINGE_RANGE};
 use super::{escape, num, nums, vec3, Base, Shape};
 
 /// Mass of a knuckle link, kg, and its moments, kg m^2: simulators want mass on every
@@ -223,8 +223,35 @@ fn hinge_limit() -> String {
     )
 }
 
+/// The URDF tree of `m` and its JSON sidecar (the loop closures, couplings and mount).
 pub fn write(m: &Mechanism, base: Base) -> UrdfModel {
     let mut s = String::new();
+    header(&mut s, m);
+    let root = root_joint(&mut s, m, base);
+    link(&mut s, &m.palm);
+    // Each actuator's first joint drives its others (their mimic master).
+    let mut mimic = std::collections::HashMap::new();
+    for a in &m.actuators {
+        for j in &a.joints[1..] {
+            mimic.insert(j.clone(), a.joints[0].clone());
+        }
+    }
+    for f in &m.fingers {
+        for (i, leg) in f.legs.iter().enumerate() {
+            leg_tree(&mut s, f, i, leg, &mimic);
+        }
+    }
+    s.push_str("</robot>\n");
+    UrdfModel {
+        urdf: s,
+        loops_json: serde_json::to_string_pretty(&sidecar(m, base, root))
+            .expect("the sidecar always serialises")
+            + "\n",
+    }
+}
+
+/// The XML declaration, the robot element's start, the comment and the materials.
+fn header(s: &mut String, m: &Mechanism) {
     s.push_str("<?xml version=\"1.0\"?>\n");
     s.push_str(&format!("<robot name=\"{}\">\n", escape(&m.name)));
     s.push_str("  <!-- Written by deltahands (HandSpec.to_urdf). A tree only: the loop closures, couplings and mount are in the JSON sidecar. Hand frame = link `palm`, finger k's platform = link `finger<k>_platform`. Lengths m, masses kg. -->\n");
@@ -236,11 +263,16 @@ pub fn write(m: &Mechanism, base: Base) -> UrdfModel {
             nums(&c)
         ));
     }
-    let root = match base {
+}
+
+/// With a fixed base, the world link and the mount joint to the palm. Returns the root
+/// link's name.
+fn root_joint(s: &mut String, m: &Mechanism, base: Base) -> &'static str {
+    match base {
         Base::Fixed => {
             s.push_str("  <link name=\"world\"/>\n");
             joint(
-                &mut s,
+                s,
                 &Joint {
                     name: "mount",
                     kind: "fixed",
@@ -254,110 +286,117 @@ pub fn write(m: &Mechanism, base: Base) -> UrdfModel {
             "world"
         }
         Base::Free => "palm",
-    };
-    link(&mut s, &m.palm);
-    let zero = UnitQuaternion::identity();
-    let mut mimic = std::collections::HashMap::new();
-    for a in &m.actuators {
-        for j in &a.joints[1..] {
-            mimic.insert(j.clone(), a.joints[0].clone());
-        }
     }
-    for f in &m.fingers {
-        for (i, leg) in f.legs.iter().enumerate() {
-            let mut extra = format!(
-                "<limit lower=\"0\" upper=\"{}\" effort=\"{}\" velocity=\"{}\"/>",
-                num(leg.stroke),
-                num(CARRIAGE_EFFORT),
-                num(CARRIAGE_VELOCITY)
-            );
-            if let Some(master) = mimic.get(&leg.slide) {
-                extra.push_str(&format!(
-                    "<mimic joint=\"{master}\" multiplier=\"1\" offset=\"0\"/>"
-                ));
-            }
-            child(
-                &mut s,
-                &leg.slide,
-                "prismatic",
-                "palm",
-                &leg.carriage,
-                [0.0, 0.0, 1.0],
-                &extra,
-            );
-            let hinge = hinge_limit();
-            let knee = &leg.knee;
-            child(
-                &mut s,
-                &leg.knee_hinge,
-                "revolute",
-                &leg.carriage.name,
-                knee,
-                [1.0, 0.0, 0.0],
-                &hinge,
-            );
-            for (r, l) in leg.links.iter().enumerate() {
-                child(
-                    &mut s,
-                    &l.pin,
-                    "revolute",
-                    &knee.name,
-                    &l.body,
-                    [0.0, 1.0, 0.0],
-                    &hinge,
-                );
-                if i == 0 && r == 0 {
-                    // The ball joint as three hinges at the link's free end, in the
-                    // platform's orientation, then the platform centre.
-                    let end = Vector3::new(0.0, 0.0, l.length);
-                    let mut parent = l.body.name.clone();
-                    for (axis, v) in ["x", "y", "z"].iter().zip([
-                        [1.0, 0.0, 0.0],
-                        [0.0, 1.0, 0.0],
-                        [0.0, 0.0, 1.0],
-                    ]) {
-                        let name = format!("{}_{axis}", f.ball);
-                        let child = format!("{name}_knuckle");
-                        let first = *axis == "x";
-                        joint(
-                            &mut s,
-                            &Joint {
-                                name: &name,
-                                kind: "revolute",
-                                parent: &parent,
-                                child: &child,
-                                origin: if first {
-                                    origin(&end, &f.platform.rot)
-                                } else {
-                                    origin(&Vector3::zeros(), &zero)
-                                },
-                                axis: v,
-                            },
-                            &hinge_limit(),
-                        );
-                        knuckle(&mut s, &child);
-                        parent = child;
-                    }
-                    joint(
-                        &mut s,
-                        &Joint {
-                            name: &format!("{}_mount", f.platform.name),
-                            kind: "fixed",
-                            parent: &parent,
-                            child: &f.platform.name,
-                            origin: origin(&(-f.ball_pos), &zero),
-                            axis: [0.0; 3],
-                        },
-                        "",
-                    );
-                    link(&mut s, &f.platform);
-                }
-            }
-        }
-    }
-    s.push_str("</robot>\n");
+}
 
-    let sidecar = Sidecar {
+/// Leg `i` of finger `f`: its carriage on the prismatic slide (a mimic of its actuator's
+/// first joint where it shares one), the knee, its links and, under the first link of the
+/// first leg, the ball joint and the platform.
+fn leg_tree(
+    s: &mut String,
+    f: &Finger,
+    i: usize,
+    leg: &Leg,
+    mimic: &std::collections::HashMap<String, String>,
+) {
+    let mut extra = format!(
+        "<limit lower=\"0\" upper=\"{}\" effort=\"{}\" velocity=\"{}\"/>",
+        num(leg.stroke),
+        num(CARRIAGE_EFFORT),
+        num(CARRIAGE_VELOCITY)
+    );
+    if let Some(master) = mimic.get(&leg.slide) {
+        extra.push_str(&format!(
+            "<mimic joint=\"{master}\" multiplier=\"1\" offset=\"0\"/>"
+        ));
+    }
+    child(
+        s,
+        &leg.slide,
+        "prismatic",
+        "palm",
+        &leg.carriage,
+        [0.0, 0.0, 1.0],
+        &extra,
+    );
+    let hinge = hinge_limit();
+    let knee = &leg.knee;
+    child(
+        s,
+        &leg.knee_hinge,
+        "revolute",
+        &leg.carriage.name,
+        knee,
+        [1.0, 0.0, 0.0],
+        &hinge,
+    );
+    for (r, l) in leg.links.iter().enumerate() {
+        child(
+            s,
+            &l.pin,
+            "revolute",
+            &knee.name,
+            &l.body,
+            [0.0, 1.0, 0.0],
+            &hinge,
+        );
+        if i == 0 && r == 0 {
+            ball_and_platform(s, f, l);
+        }
+    }
+}
+
+/// The ball joint as three hinges at the free end of link `l`, in the platform's
+/// orientation, then the platform centre.
+fn ball_and_platform(s: &mut String, f: &Finger, l: &Link) {
+    let zero = UnitQuaternion::identity();
+    let end = Vector3::new(0.0, 0.0, l.length);
+    let mut parent = l.body.name.clone();
+    for (axis, v) in ["x", "y", "z"]
+        .iter()
+        .zip([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    {
+        let name = format!("{}_{axis}", f.ball);
+        let child = format!("{name}_knuckle");
+        let first = *axis == "x";
+        joint(
+            s,
+            &Joint {
+                name: &name,
+                kind: "revolute",
+                parent: &parent,
+                child: &child,
+                origin: if first {
+                    origin(&end, &f.platform.rot)
+                } else {
+                    origin(&Vector3::zeros(), &zero)
+                },
+                axis: v,
+            },
+            &hinge_limit(),
+        );
+        knuckle(s, &child);
+        parent = child;
+    }
+    joint(
+        s,
+        &Joint {
+            name: &format!("{}_mount", f.platform.name),
+            kind: "fixed",
+            parent: &parent,
+            child: &f.platform.name,
+            origin: origin(&(-f.ball_pos), &zero),
+            axis: [0.0; 3],
+        },
+        "",
+    );
+    link(s, &f.platform);
+}
+
+/// The JSON sidecar: the loop closures, the actuators' joints and ranges, the fingertips
+/// and the mount.
+fn sidecar<'a>(m: &'a Mechanism, base: Base, root: &'static str) -> Sidecar<'a> {
+    Sidecar {
         format: "deltahands-urdf-loops",
         version: 1,
         hand: &m.name,
@@ -407,10 +446,5 @@ pub fn write(m: &Mechanism, base: Base) -> UrdfModel {
                 tip_radius: f.tip_radius,
             })
             .collect(),
-    };
-    UrdfModel {
-        urdf: s,
-        loops_json: serde_json::to_string_pretty(&sidecar).expect("the sidecar always serialises")
-            + "\n",
     }
 }
