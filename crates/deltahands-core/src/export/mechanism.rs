@@ -263,6 +263,8 @@ fn palm_parts(hand: &Hand) -> Vec<Part> {
     parts
 }
 
+/// Finger k's three legs, its platform hung from link a of leg 0, its tip and the loop
+/// closures of the other five links.
 fn finger(hand: &Hand, k: usize) -> Finger {
     let g = hand.geometry(k);
     let fr = hand.frames()[k];
@@ -273,87 +275,7 @@ fn finger(hand: &Hand, k: usize) -> Finger {
         .expect("legs close over the validated stroke");
     let z = Vector3::z();
     let side = [-0.5 * width, 0.5 * width];
-    let finger_rot =
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(fr.rotation));
-    let legs: Vec<Leg> = (0..3)
-        .map(|i| {
-            let u = leg_dir(i);
-            let t = z.cross(&u);
-            let dir = (p0 + g.ee_radius * u - g.base_radius * u) / g.link_length;
-            let rot = frame(t, dir.cross(&t), dir);
-            let links = [0, 1].map(|r| {
-                let name = format!("finger{k}_link{i}{}", LINK_NAMES[r]);
-                Link {
-                    body: Body {
-                        name: name.clone(),
-                        pos: Vector3::new(side[r], 0.0, 0.0),
-                        rot: UnitQuaternion::identity(),
-                        parts: vec![part(
-                            name.clone(),
-                            Shape::Capsule {
-                                radius: LINK_RADIUS,
-                                half_length: 0.5 * g.link_length,
-                            },
-                            Vector3::new(0.0, 0.0, 0.5 * g.link_length),
-                            Material::Tpu,
-                            RGBA_TPU,
-                        )],
-                    },
-                    length: g.link_length,
-                    pin: format!("{name}_pin"),
-                }
-            });
-            let knee_name = format!("finger{k}_knee{i}");
-            let mut bar = part(
-                knee_name.clone(),
-                Shape::Capsule {
-                    radius: LINK_RADIUS,
-                    half_length: 0.5 * width,
-                },
-                Vector3::zeros(),
-                Material::Tpu,
-                RGBA_TPU,
-            );
-            bar.rot =
-                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
-            let knee = Body {
-                name: knee_name.clone(),
-                pos: Vector3::zeros(),
-                rot,
-                parts: vec![bar],
-            };
-            // The carriage block is laid out in a frame turned so its x is radial.
-            let block = Shape::Box {
-                half: Vector3::new(
-                    CARRIAGE_HALF[0],
-                    0.5 * width + CARRIAGE_RIM,
-                    CARRIAGE_HALF[1],
-                ),
-            };
-            let mut carriage_part = part(
-                format!("finger{k}_carriage{i}"),
-                block,
-                Vector3::zeros(),
-                Material::Pla,
-                RGBA_CARRIAGE,
-            );
-            carriage_part.rot = frame(u, t, z);
-            Leg {
-                carriage: Body {
-                    name: format!("finger{k}_carriage{i}"),
-                    pos: fr.to_hand(&(g.base_radius * u)),
-                    rot: finger_rot,
-                    parts: vec![carriage_part],
-                },
-                slide: format!("finger{k}_slide{i}"),
-                stroke: g.stroke,
-                actuator: hand.spec().fingers[k].actuators[i],
-                knee,
-                knee_hinge: knee_name,
-                links,
-            }
-        })
-        .collect();
+    let legs: Vec<Leg> = (0..3).map(|i| leg(hand, k, i, &p0)).collect();
     let legs: [Leg; 3] = legs.try_into().expect("three legs");
 
     // The platform hangs from link a of leg 0: its pose in that link's frame, whose axes
@@ -367,42 +289,6 @@ fn finger(hand: &Hand, k: usize) -> Finger {
     };
     let disc_radius = attach(0, 0).norm() + 0.001;
     let tip_pos = Vector3::from(tip.offset);
-    let mut parts = vec![part(
-        format!("finger{k}_platform"),
-        Shape::Cylinder {
-            radius: disc_radius,
-            half_length: PLATFORM_HALF_THICKNESS,
-        },
-        Vector3::zeros(),
-        Material::Tpu,
-        RGBA_TPU,
-    )];
-    // The pre-bent tip: a stem from the platform centre to the contact sphere.
-    let reach = tip_pos.norm();
-    if reach > 1e-6 {
-        let along = UnitQuaternion::rotation_between(&z, &tip_pos).unwrap_or_else(|| {
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
-        });
-        let mut stem = part(
-            format!("finger{k}_tip_stem"),
-            Shape::Capsule {
-                radius: 0.5 * tip.radius,
-                half_length: 0.5 * reach,
-            },
-            0.5 * tip_pos,
-            Material::Tpu,
-            RGBA_TPU,
-        );
-        stem.rot = along;
-        parts.push(stem);
-    }
-    parts.push(part(
-        format!("finger{k}_tip"),
-        Shape::Sphere { radius: tip.radius },
-        tip_pos,
-        Material::Tpu,
-        RGBA_TIP,
-    ));
     let loops = (0..3)
         .flat_map(|i| [0, 1].map(move |r| (i, r)))
         .filter(|&(i, r)| (i, r) != (0, 0))
@@ -420,7 +306,7 @@ fn finger(hand: &Hand, k: usize) -> Finger {
             name: format!("finger{k}_platform"),
             pos: platform_pos,
             rot: knee_rot.inverse(),
-            parts,
+            parts: platform_parts(k, disc_radius, tip.radius, tip_pos),
         },
         ball: format!("finger{k}_platform_ball"),
         ball_pos: attach(0, 0),
@@ -430,6 +316,142 @@ fn finger(hand: &Hand, k: usize) -> Finger {
         tip_pos,
         tip_radius: tip.radius,
     }
+}
+
+/// Leg i of finger k at zero actuation (platform centre `p0`, finger frame): its carriage
+/// on the slide, the knee bar across the leg's direction and its two links.
+fn leg(hand: &Hand, k: usize, i: usize, p0: &Vector3<f64>) -> Leg {
+    let g = hand.geometry(k);
+    let fr = hand.frames()[k];
+    let width = g.ee_radius;
+    let z = Vector3::z();
+    let side = [-0.5 * width, 0.5 * width];
+    let finger_rot =
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(fr.rotation));
+    let u = leg_dir(i);
+    let t = z.cross(&u);
+    let dir = (p0 + g.ee_radius * u - g.base_radius * u) / g.link_length;
+    let rot = frame(t, dir.cross(&t), dir);
+    let links = [0, 1].map(|r| {
+        leg_link(
+            format!("finger{k}_link{i}{}", LINK_NAMES[r]),
+            side[r],
+            g.link_length,
+        )
+    });
+    let knee_name = format!("finger{k}_knee{i}");
+    let mut bar = part(
+        knee_name.clone(),
+        Shape::Capsule {
+            radius: LINK_RADIUS,
+            half_length: 0.5 * width,
+        },
+        Vector3::zeros(),
+        Material::Tpu,
+        RGBA_TPU,
+    );
+    bar.rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
+    let knee = Body {
+        name: knee_name.clone(),
+        pos: Vector3::zeros(),
+        rot,
+        parts: vec![bar],
+    };
+    // The carriage block is laid out in a frame turned so its x is radial.
+    let block = Shape::Box {
+        half: Vector3::new(
+            CARRIAGE_HALF[0],
+            0.5 * width + CARRIAGE_RIM,
+            CARRIAGE_HALF[1],
+        ),
+    };
+    let mut carriage_part = part(
+        format!("finger{k}_carriage{i}"),
+        block,
+        Vector3::zeros(),
+        Material::Pla,
+        RGBA_CARRIAGE,
+    );
+    carriage_part.rot = frame(u, t, z);
+    Leg {
+        carriage: Body {
+            name: format!("finger{k}_carriage{i}"),
+            pos: fr.to_hand(&(g.base_radius * u)),
+            rot: finger_rot,
+            parts: vec![carriage_part],
+        },
+        slide: format!("finger{k}_slide{i}"),
+        stroke: g.stroke,
+        actuator: hand.spec().fingers[k].actuators[i],
+        knee,
+        knee_hinge: knee_name,
+        links,
+    }
+}
+
+/// One link of a leg: a TPU capsule `length` long from its pin, `x` off the knee's centre.
+fn leg_link(name: String, x: f64, length: f64) -> Link {
+    Link {
+        body: Body {
+            name: name.clone(),
+            pos: Vector3::new(x, 0.0, 0.0),
+            rot: UnitQuaternion::identity(),
+            parts: vec![part(
+                name.clone(),
+                Shape::Capsule {
+                    radius: LINK_RADIUS,
+                    half_length: 0.5 * length,
+                },
+                Vector3::new(0.0, 0.0, 0.5 * length),
+                Material::Tpu,
+                RGBA_TPU,
+            )],
+        },
+        length,
+        pin: format!("{name}_pin"),
+    }
+}
+
+/// The platform of finger k: its disc, the pre-bent tip's stem from the platform centre
+/// to the contact sphere (unless the sphere sits at the centre), and the sphere.
+fn platform_parts(k: usize, disc_radius: f64, tip_radius: f64, tip_pos: Vector3<f64>) -> Vec<Part> {
+    let z = Vector3::z();
+    let mut parts = vec![part(
+        format!("finger{k}_platform"),
+        Shape::Cylinder {
+            radius: disc_radius,
+            half_length: PLATFORM_HALF_THICKNESS,
+        },
+        Vector3::zeros(),
+        Material::Tpu,
+        RGBA_TPU,
+    )];
+    let reach = tip_pos.norm();
+    if reach > 1e-6 {
+        let along = UnitQuaternion::rotation_between(&z, &tip_pos).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        let mut stem = part(
+            format!("finger{k}_tip_stem"),
+            Shape::Capsule {
+                radius: 0.5 * tip_radius,
+                half_length: 0.5 * reach,
+            },
+            0.5 * tip_pos,
+            Material::Tpu,
+            RGBA_TPU,
+        );
+        stem.rot = along;
+        parts.push(stem);
+    }
+    parts.push(part(
+        format!("finger{k}_tip"),
+        Shape::Sphere { radius: tip_radius },
+        tip_pos,
+        Material::Tpu,
+        RGBA_TIP,
+    ));
+    parts
 }
 
 #[cfg(test)]

@@ -150,6 +150,8 @@ fn finger(o: &mut Out, f: &Finger) {
     }
 }
 
+/// The MJCF model of `m`: the defaults, the body tree, the loop closures and couplings as
+/// equalities, and a position actuator per hand actuator.
 pub fn write(m: &Mechanism, base: Base, n: &MjcfNumerics) -> String {
     let mut o = Out {
         s: String::new(),
@@ -162,6 +164,16 @@ pub fn write(m: &Mechanism, base: Base, n: &MjcfNumerics) -> String {
         "<option timestep=\"{}\" integrator=\"implicitfast\"/>",
         num(n.timestep)
     ));
+    defaults(&mut o, n);
+    worldbody(&mut o, m, base);
+    equalities(&mut o, m);
+    actuators(&mut o, m, n);
+    o.close("mujoco");
+    o.s
+}
+
+/// The hand's default classes: its geoms, slides, hinges and balls.
+fn defaults(o: &mut Out, n: &MjcfNumerics) {
     o.open("<default>");
     // Hand geoms touch the world (contype 1) but never each other: the fingertips of
     // neighbouring fingers overlap when the hand closes.
@@ -191,7 +203,10 @@ pub fn write(m: &Mechanism, base: Base, n: &MjcfNumerics) -> String {
     o.close("default");
     o.close("default");
     o.close("default");
+}
 
+/// The palm (free or fixed) and every finger's tree under it.
+fn worldbody(o: &mut Out, m: &Mechanism, base: Base) {
     o.open("<worldbody>");
     o.open(&format!(
         "<body name=\"palm\" pos=\"{}\" quat=\"{}\" childclass=\"deltahands\">",
@@ -201,13 +216,16 @@ pub fn write(m: &Mechanism, base: Base, n: &MjcfNumerics) -> String {
     if base == Base::Free {
         o.line("<freejoint name=\"palm_free\"/>");
     }
-    body_contents(&mut o, &m.palm);
+    body_contents(o, &m.palm);
     for f in &m.fingers {
-        finger(&mut o, f);
+        finger(o, f);
     }
     o.close("body");
     o.close("worldbody");
+}
 
+/// The loop closures as connects, and the shared actuators' carriages coupled to the first.
+fn equalities(o: &mut Out, m: &Mechanism) {
     o.open("<equality>");
     for f in &m.fingers {
         for c in &f.loops {
@@ -230,7 +248,10 @@ pub fn write(m: &Mechanism, base: Base, n: &MjcfNumerics) -> String {
         }
     }
     o.close("equality");
+}
 
+/// A position actuator per hand actuator on its first carriage.
+fn actuators(o: &mut Out, m: &Mechanism, n: &MjcfNumerics) {
     o.open("<actuator>");
     for a in &m.actuators {
         let mut line = String::new();
@@ -247,6 +268,4 @@ pub fn write(m: &Mechanism, base: Base, n: &MjcfNumerics) -> String {
         o.line(&line);
     }
     o.close("actuator");
-    o.close("mujoco");
-    o.s
 }
