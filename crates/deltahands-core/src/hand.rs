@@ -117,9 +117,34 @@ impl HandSpec {
         toml::to_string(self).expect("a HandSpec always serialises")
     }
 
-    /// Every problem with this spec, each naming its field.
+    /// Every problem with this spec, each naming its field: the counts, the default
+    /// geometry, the tip, layout and mount, each finger, the fingers' overlap, and (when
+    /// nothing else is wrong) the coupling's rank.
     pub fn problems(&self) -> Vec<Problem> {
         let mut out = Vec::new();
+        self.count_problems(&mut out);
+        out.extend(self.geometry.problems("geometry"));
+        self.tip_layout_mount_problems(&mut out);
+        self.finger_problems(&mut out);
+        self.overlap_problems(&mut out);
+        if out.is_empty() {
+            let c = self.coupling_matrix();
+            let rank = c.clone().svd(false, false).rank(1e-9);
+            if rank < self.num_actuators {
+                out.push(Problem::new(
+                    "fingers",
+                    format!(
+                        "the coupling matrix has rank {rank} < num_actuators {}",
+                        self.num_actuators
+                    ),
+                ));
+            }
+        }
+        out
+    }
+
+    /// The number of fingers and of actuators.
+    fn count_problems(&self, out: &mut Vec<Problem>) {
         let n = self.fingers.len();
         if n == 0 || n > MAX_FINGERS {
             out.push(Problem::new(
@@ -137,7 +162,10 @@ impl HandSpec {
                 ),
             ));
         }
-        out.extend(self.geometry.problems("geometry"));
+    }
+
+    /// The tip's radius and offset, the layout's lengths and the mount.
+    fn tip_layout_mount_problems(&self, out: &mut Vec<Problem>) {
         let tip_fields = [("tip.radius", self.tip.radius)];
         for (f, v) in tip_fields {
             if !v.is_finite() || v <= 0.0 {
@@ -177,6 +205,10 @@ impl HandSpec {
         {
             out.push(Problem::new("mount", "position and rpy must be finite"));
         }
+    }
+
+    /// Each finger's angle, actuators and geometry, and actuators that drive no leg.
+    fn finger_problems(&self, out: &mut Vec<Problem>) {
         let mut used = vec![false; self.num_actuators];
         for (k, f) in self.fingers.iter().enumerate() {
             if !f.angle.is_finite() {
@@ -221,7 +253,11 @@ impl HandSpec {
                 ));
             }
         }
-        // Fingers whose base circles overlap cannot be built side by side.
+    }
+
+    /// Fingers whose base circles overlap cannot be built side by side.
+    fn overlap_problems(&self, out: &mut Vec<Problem>) {
+        let n = self.fingers.len();
         if self.layout.radius.is_finite() && self.fingers.iter().all(|f| f.angle.is_finite()) {
             for i in 0..n {
                 for j in (i + 1)..n {
@@ -242,20 +278,6 @@ impl HandSpec {
                 }
             }
         }
-        if out.is_empty() {
-            let c = self.coupling_matrix();
-            let rank = c.clone().svd(false, false).rank(1e-9);
-            if rank < self.num_actuators {
-                out.push(Problem::new(
-                    "fingers",
-                    format!(
-                        "the coupling matrix has rank {rank} < num_actuators {}",
-                        self.num_actuators
-                    ),
-                ));
-            }
-        }
-        out
     }
 
     pub fn finger_geometry(&self, k: usize) -> DeltaGeometry {

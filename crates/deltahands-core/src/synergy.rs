@@ -96,6 +96,39 @@ fn all_reachable(hand: &Hand, targets: &[Vector3<f64>]) -> bool {
     hand.finger_ik(targets).1.iter().all(|&r| r)
 }
 
+/// The latents `centre_x` and `centre_y`, each within `centre` of the palm's axis, m.
+fn centre_dims(centre: f64) -> [LatentDim; 2] {
+    ["centre_x", "centre_y"].map(|name| LatentDim {
+        name,
+        low: -centre,
+        high: centre,
+        unit: "m",
+    })
+}
+
+/// Largest twist (rad, in steps of 1.5 / 200 up to 1.5) at which every finger, at its
+/// `angles` turned both ways, still reaches radius `rmid` at height `zmid`.
+fn max_twist(hand: &Hand, angles: &[f64], rmid: f64, zmid: f64) -> f64 {
+    let mut twist = 0.0;
+    for i in 1..=200 {
+        let t = 1.5 * i as f64 / 200.0;
+        let tg: Vec<Vector3<f64>> = angles
+            .iter()
+            .map(|a| Vector3::new(rmid * (a + t).cos(), rmid * (a + t).sin(), zmid))
+            .collect();
+        let tg2: Vec<Vector3<f64>> = angles
+            .iter()
+            .map(|a| Vector3::new(rmid * (a - t).cos(), rmid * (a - t).sin(), zmid))
+            .collect();
+        if all_reachable(hand, &tg) && all_reachable(hand, &tg2) {
+            twist = t;
+        } else {
+            break;
+        }
+    }
+    twist
+}
+
 impl Synergy {
     pub fn names() -> &'static [&'static str] {
         &SYNERGIES
@@ -132,19 +165,10 @@ impl Synergy {
         };
         match name {
             "square" => {
+                let [cx, cy] = centre_dims(centre);
                 syn.dims = vec![
-                    LatentDim {
-                        name: "centre_x",
-                        low: -centre,
-                        high: centre,
-                        unit: "m",
-                    },
-                    LatentDim {
-                        name: "centre_y",
-                        low: -centre,
-                        high: centre,
-                        unit: "m",
-                    },
+                    cx,
+                    cy,
                     LatentDim {
                         name: "spread",
                         low: rlo,
@@ -156,27 +180,7 @@ impl Synergy {
             }
             "circle" | "circle_xy" => {
                 let offset = name == "circle_xy";
-                // Largest twist that every finger still reaches at the middle radius
-                // and height.
-                let mut twist = 0.0;
-                for i in 1..=200 {
-                    let t = 1.5 * i as f64 / 200.0;
-                    let tg: Vec<Vector3<f64>> = syn
-                        .angles
-                        .iter()
-                        .map(|a| Vector3::new(rmid * (a + t).cos(), rmid * (a + t).sin(), zmid))
-                        .collect();
-                    let tg2: Vec<Vector3<f64>> = syn
-                        .angles
-                        .iter()
-                        .map(|a| Vector3::new(rmid * (a - t).cos(), rmid * (a - t).sin(), zmid))
-                        .collect();
-                    if all_reachable(hand, &tg) && all_reachable(hand, &tg2) {
-                        twist = t;
-                    } else {
-                        break;
-                    }
-                }
+                let twist = max_twist(hand, &syn.angles, rmid, zmid);
                 syn.kind = SynergyKind::Circle { offset };
                 syn.dims = vec![
                     LatentDim {
@@ -194,18 +198,7 @@ impl Synergy {
                     height,
                 ];
                 if offset {
-                    syn.dims.push(LatentDim {
-                        name: "centre_x",
-                        low: -centre,
-                        high: centre,
-                        unit: "m",
-                    });
-                    syn.dims.push(LatentDim {
-                        name: "centre_y",
-                        low: -centre,
-                        high: centre,
-                        unit: "m",
-                    });
+                    syn.dims.extend(centre_dims(centre));
                 }
             }
             _ => {

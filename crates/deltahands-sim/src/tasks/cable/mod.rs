@@ -181,6 +181,92 @@ pub struct CableTask {
     last_norm: f64,
 }
 
+/// The problems of the per-episode ranges.
+fn check_ranges(r: &CableRanges, p: &mut Vec<Problem>) {
+    check_range(p, "ranges.length", r.length, 0.1, 0.25);
+    check_range(p, "ranges.linear_density", r.linear_density, 0.001, 1.0);
+    check_range(
+        p,
+        "ranges.stretch_compliance",
+        r.stretch_compliance,
+        0.0,
+        1e-3,
+    );
+    check_range(p, "ranges.bend_compliance", r.bend_compliance, 0.0, 100.0);
+    check_range(p, "ranges.table_friction", r.table_friction, 0.0, 5.0);
+    check_range(p, "ranges.tip_friction", r.tip_friction, 0.0, 5.0);
+    if !(r.kinetic_ratio.is_finite() && r.kinetic_ratio > 0.0 && r.kinetic_ratio <= 1.0) {
+        p.push(Problem::new(
+            "ranges.kinetic_ratio",
+            format!("must be in (0, 1], got {}", r.kinetic_ratio),
+        ));
+    }
+}
+
+/// The problems of the cable's fixed parameters (its spacing against the longest cable
+/// of `r`).
+fn check_cable(c: &CableSpec, r: &CableRanges, p: &mut Vec<Problem>) {
+    if !(20..=100).contains(&c.n) {
+        p.push(Problem::new(
+            "cable.n",
+            format!("particles must be 20 to 100, got {}", c.n),
+        ));
+    }
+    if !(c.radius.is_finite() && c.radius >= 0.001 && c.radius <= 0.006) {
+        p.push(Problem::new(
+            "cable.radius",
+            format!("must be 0.001 to 0.006 m, got {}", c.radius),
+        ));
+    } else if c.n >= 2 && r.length[1] / (c.n - 1) as f64 >= 2.0 * c.radius {
+        p.push(Problem::new(
+            "cable.n",
+            format!(
+                "the spacing of the longest cable ({:.4} m) must be under its diameter \
+                 ({:.4} m), or strands pass between particles: use more particles",
+                r.length[1] / (c.n - 1) as f64,
+                2.0 * c.radius
+            ),
+        ));
+    }
+    for (name, v) in [
+        ("cable.substep", c.substep),
+        ("cable.pinch_force", c.pinch_force),
+    ] {
+        check_positive(p, name, v);
+    }
+    if !(c.substep <= 0.01 && c.iterations >= 1 && c.iterations <= 20) {
+        p.push(Problem::new(
+            "cable.substep",
+            format!(
+                "need substep <= 0.01 s and 1 to 20 iterations, got {} s and {}",
+                c.substep, c.iterations
+            ),
+        ));
+    }
+    if !(c.pinch_reach.is_finite() && c.pinch_reach >= 0.0 && c.pinch_reach < 0.01) {
+        p.push(Problem::new(
+            "cable.pinch_reach",
+            format!("must be in [0, 0.01) m, got {}", c.pinch_reach),
+        ));
+    }
+    if !(c.damping.is_finite() && c.damping >= 0.0) {
+        p.push(Problem::new(
+            "cable.damping",
+            format!("must be finite and >= 0, got {}", c.damping),
+        ));
+    }
+    let [fs, fk] = c.self_friction;
+    if !(fs.is_finite() && fk.is_finite() && fk >= 0.0 && fk <= fs && fs <= 5.0) {
+        p.push(Problem::new(
+            "cable.self_friction",
+            format!(
+                "need [static, kinetic] with 0 <= kinetic <= static <= 5, got {:?}",
+                c.self_friction
+            ),
+        ));
+    }
+}
+
 impl Task for CableTask {
     type Params = CableParams;
     type Info = CableInfo;
@@ -189,85 +275,8 @@ impl Task for CableTask {
 
     fn check(cfg: &CableConfig, p: &mut Vec<Problem>) {
         let t = &cfg.task;
-        let r = &t.ranges;
-        check_range(p, "ranges.length", r.length, 0.1, 0.25);
-        check_range(p, "ranges.linear_density", r.linear_density, 0.001, 1.0);
-        check_range(
-            p,
-            "ranges.stretch_compliance",
-            r.stretch_compliance,
-            0.0,
-            1e-3,
-        );
-        check_range(p, "ranges.bend_compliance", r.bend_compliance, 0.0, 100.0);
-        check_range(p, "ranges.table_friction", r.table_friction, 0.0, 5.0);
-        check_range(p, "ranges.tip_friction", r.tip_friction, 0.0, 5.0);
-        if !(r.kinetic_ratio.is_finite() && r.kinetic_ratio > 0.0 && r.kinetic_ratio <= 1.0) {
-            p.push(Problem::new(
-                "ranges.kinetic_ratio",
-                format!("must be in (0, 1], got {}", r.kinetic_ratio),
-            ));
-        }
-        let c = &t.cable;
-        if !(20..=100).contains(&c.n) {
-            p.push(Problem::new(
-                "cable.n",
-                format!("particles must be 20 to 100, got {}", c.n),
-            ));
-        }
-        if !(c.radius.is_finite() && c.radius >= 0.001 && c.radius <= 0.006) {
-            p.push(Problem::new(
-                "cable.radius",
-                format!("must be 0.001 to 0.006 m, got {}", c.radius),
-            ));
-        } else if c.n >= 2 && r.length[1] / (c.n - 1) as f64 >= 2.0 * c.radius {
-            p.push(Problem::new(
-                "cable.n",
-                format!(
-                    "the spacing of the longest cable ({:.4} m) must be under its diameter \
-                     ({:.4} m), or strands pass between particles: use more particles",
-                    r.length[1] / (c.n - 1) as f64,
-                    2.0 * c.radius
-                ),
-            ));
-        }
-        for (name, v) in [
-            ("cable.substep", c.substep),
-            ("cable.pinch_force", c.pinch_force),
-        ] {
-            check_positive(p, name, v);
-        }
-        if !(c.substep <= 0.01 && c.iterations >= 1 && c.iterations <= 20) {
-            p.push(Problem::new(
-                "cable.substep",
-                format!(
-                    "need substep <= 0.01 s and 1 to 20 iterations, got {} s and {}",
-                    c.substep, c.iterations
-                ),
-            ));
-        }
-        if !(c.pinch_reach.is_finite() && c.pinch_reach >= 0.0 && c.pinch_reach < 0.01) {
-            p.push(Problem::new(
-                "cable.pinch_reach",
-                format!("must be in [0, 0.01) m, got {}", c.pinch_reach),
-            ));
-        }
-        if !(c.damping.is_finite() && c.damping >= 0.0) {
-            p.push(Problem::new(
-                "cable.damping",
-                format!("must be finite and >= 0, got {}", c.damping),
-            ));
-        }
-        let [fs, fk] = c.self_friction;
-        if !(fs.is_finite() && fk.is_finite() && fk >= 0.0 && fk <= fs && fs <= 5.0) {
-            p.push(Problem::new(
-                "cable.self_friction",
-                format!(
-                    "need [static, kinetic] with 0 <= kinetic <= static <= 5, got {:?}",
-                    c.self_friction
-                ),
-            ));
-        }
+        check_ranges(&t.ranges, p);
+        check_cable(&t.cable, &t.ranges, p);
         if !(t.offset.is_finite() && (0.0..=0.05).contains(&t.offset)) {
             p.push(Problem::new(
                 "offset",
@@ -280,10 +289,13 @@ impl Task for CableTask {
                 format!("must be in (0, 0.05) m, got {}", t.hover),
             ));
         }
-        if t.keypoints < 2 || t.keypoints > c.n {
+        if t.keypoints < 2 || t.keypoints > t.cable.n {
             p.push(Problem::new(
                 "keypoints",
-                format!("must be 2 to the particles ({}), got {}", c.n, t.keypoints),
+                format!(
+                    "must be 2 to the particles ({}), got {}",
+                    t.cable.n, t.keypoints
+                ),
             ));
         }
         if !(t.success_threshold > 0.0 && t.success_threshold <= 1.0) {
