@@ -83,6 +83,14 @@ fn collider_for(shape: &Shape) -> Result<ColliderBuilder> {
     Ok(ColliderBuilder::new(s).position(local))
 }
 
+/// The palm's pose at the hand's mount.
+fn mount_pose(mount: &deltahands_core::hand::MountSpec) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(Vector3::from(mount.position)),
+        rpy_rotation(mount.rpy),
+    )
+}
+
 /// The finger frames in the hand frame, as isometries.
 fn finger_isos(hand: &Hand) -> Vec<Isometry3<f64>> {
     hand.frames()
@@ -301,10 +309,7 @@ impl World {
         let mut colliders = ColliderSet::new();
         let mut joints = ImpulseJointSet::new();
         let spec = hand.spec();
-        let mount = Isometry3::from_parts(
-            Translation3::from(Vector3::from(spec.mount.position)),
-            rpy_rotation(spec.mount.rpy),
-        );
+        let mount = mount_pose(&spec.mount);
         let table_collider = scene
             .table
             .as_ref()
