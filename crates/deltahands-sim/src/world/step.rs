@@ -1,6 +1,7 @@
 //! The physics step: actuators and compliance springs, the palm's motion, rapier's
-//! step, the deformable bodies (cloth, cable) after it, and the checks that stop a world
-//! gone wrong.
+//! step with the extra bodies' hooks around it (the thread before and after, the
+//! deformable bodies, cloth and cable, after; [`super::extras`]), and the checks that stop
+//! a world gone wrong.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 use rapier3d::prelude::*;
