@@ -158,6 +158,7 @@ def physics_ceiling(
     hand: HandSpec, num_worlds: int, num_threads: int, control_steps: int = ..., task: str = ...
 ) -> float: ...
 def substep_cost(task: str, hand: HandSpec, num_worlds: int = ..., control_steps: int = ...) -> float: ...
+def substep_bodies(task: str, hand: HandSpec) -> list[str]: ...
 
 class Batch:
     @property
@@ -210,8 +211,14 @@ class Batch:
     def inject_fault(self, i: int) -> None: ...
     def inject_panic(self, i: int) -> None: ...
 
+def grasp_defaults() -> dict[str, Any]: ...
 def grasp_quality(
-    points: ArrayLike, normals: ArrayLike, centers: ArrayLike, rho: ArrayLike, mu: float, cone_edges: int
+    points: ArrayLike,
+    normals: ArrayLike,
+    centers: ArrayLike,
+    rho: ArrayLike,
+    mu: float | None = ...,
+    cone_edges: int | None = ...,
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]: ...
 def grasp_objects() -> list[str]: ...
 def grasp_object(name: str) -> dict[str, Any]: ...
@@ -222,9 +229,9 @@ def grasp_samples(
     start: int,
     count: int,
     space: str = ...,
-    mu: float = ...,
-    cone_edges: int = ...,
-    actuator_range: float = ...,
-    squeeze: float = ...,
-    contact_tolerance: float = ...,
+    mu: float | None = ...,
+    cone_edges: int | None = ...,
+    actuator_range: float | None = ...,
+    squeeze: float | None = ...,
+    contact_tolerance: float | None = ...,
 ) -> dict[str, NDArray[Any]]: ...
