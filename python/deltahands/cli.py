@@ -277,7 +277,9 @@ def _grasp(args) -> int:
     from . import grasp
 
     hands = args.hands or list(grasp.PAPER_HANDS)
-    params = {"actuator_range": args.actuator_range * 1e-3}
+    # The default is the grasp crate's own (one owner), filled in so that --json records it.
+    rng = grasp.DEFAULTS["actuator_range"] if args.actuator_range is None else args.actuator_range * 1e-3
+    params = {"actuator_range": rng}
     print(
         f"grasp evaluation: {len(hands)} hands x {len(args.objects or grasp.objects())} objects x {args.samples} "
         f"samples, seed {args.seed}"
@@ -496,6 +498,8 @@ def _add_report(sub) -> None:
 
 
 def _add_grasp(sub) -> None:
+    from . import grasp
+
     g = sub.add_parser("grasp", help="the paper's grasp evaluation (Table I): force closures and Q_LRW on YCB objects")
     g.add_argument(
         "--hands",
@@ -514,8 +518,9 @@ def _add_grasp(sub) -> None:
     g.add_argument(
         "--actuator-range",
         type=float,
-        default=4.0,
-        help="half-width of each actuator's draw around the pre-grasp, mm (default 4)",
+        default=None,
+        help="half-width of each actuator's draw around the pre-grasp, mm (default "
+        f"{grasp.DEFAULTS['actuator_range'] * 1e3:g}, the grasp crate's)",
     )
     g.add_argument("--json", help="write the results here")
     g.add_argument("--plot", help="write a grouped bar figure (PNG) here")

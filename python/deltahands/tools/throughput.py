@@ -306,13 +306,19 @@ def _table(task: str, secs: float, quick: bool, no_ppo: bool) -> dict:
             print(f"{n:>5} {th:>7} {r:>15.0f} {pl:>12.0f} {h:>17.0f} {c:>16.0f} {h / c:>13.0%}")
             rows.append({"envs": n, "threads": th, "random": r, "policy": pl, "hold": h, "ceiling": c})
     out: dict = {"rows": rows}
-    if task in ("cloth", "cable"):
+    # The deformable bodies of the task's scene, as the world describes them (none: no substeps).
+    bodies = _native.substep_bodies(task, resolve_hand(DEFAULT_HAND))
+    if bodies:
+        cfg = tasks.default_config(task)
+        sub = float(cfg[task]["substep"]) if isinstance(cfg.get(task), dict) and "substep" in cfg[task] else None
+        per_step = round(cfg["control_dt"] / sub) if sub else None
         cost = _native.substep_cost(task, resolve_hand(DEFAULT_HAND), 16, 50 if quick else 200)
-        body = "one 20 x 20 cloth" if task == "cloth" else "one 40-particle cable"
-        print(
-            f"{task}: {cost * 1e6:.1f} us per substep of {body} on one thread (2.5 ms substeps, 20 per env step: "
-            f"{cost * 20 * 1e3:.2f} ms of {task} per env step)"
+        when = (
+            f" ({1e3 * sub:g} ms substeps, {per_step} per env step: {cost * per_step * 1e3:.2f} ms per env step)"
+            if sub
+            else ""
         )
+        print(f"{task}: {cost * 1e6:.1f} us per substep of {' and '.join(bodies)} on one thread{when}")
         out[f"{task}_substep_s"] = cost
     if not no_ppo:
         ppo, free = ppo_rates(64, 8_192 if quick else 65_536, task=task)
