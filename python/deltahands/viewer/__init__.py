@@ -1,0 +1,60 @@
+"""``deltahands view``: a live 3D view of any env or policy in the browser, teleoperation
+through the paper's synergy mapping, and the recording of demonstrations (docs/viewer.md).
+
+The page is viser's (its WebGL client ships in its wheel): the server needs no display or
+GL. Modules: `session` (the env, its driver and command; no viser), `commands` (teleop
+commands to actions), `scene` (the 3D scene from ``render_state``), `rewards` (a step's
+reward terms), `recording` (Minari datasets), `app` (the server, the panels and the loop),
+`browser` (headless Chromium for the tests, the screenshots and the benchmark), `bench`
+(the frame-rate benchmark) and `_trainer` (the only import of trainer modules).
+
+Examples:
+    >>> from deltahands.viewer import Session
+    >>> s = Session("cube", "paper-9", "actuators")
+    >>> s.set_actuator(0, 0.015)
+    >>> _ = s.step()
+    >>> round(float(s.actuator_targets()[0]), 4)
+    0.015
+"""
+
+from __future__ import annotations
+
+from .session import Session
+
+__all__ = ["Session", "serve", "main"]
+
+
+def serve(task: str = "cube", hand: str = "paper-9", control: str = "actuators", run: str | None = None, host: str = "127.0.0.1", port: int = 8080, speed: float = 1.0, paused: bool = False, seed: int = 0, datasets: str = "datasets", env_kwargs: dict | None = None, verbose: bool = True):
+    """Start the viewer and return its `ViewerApp` (``app.url``, ``app.close()``). With
+    `run`, the env is the run's and its policy plays."""
+    try:
+        import viser  # noqa: F401
+    except ImportError as e:
+        from ..errors import MissingExtraError
+
+        raise MissingExtraError("deltahands view needs viser: pip install 'deltahands[view]'") from e
+    from .app import ViewerApp, _check_port
+
+    _check_port(host, port)  # before building anything: a taken port is the cheapest error
+    session = Session(task, hand, control, env_kwargs, seed=seed)
+    if run:
+        session.load_run(run)
+    return ViewerApp(session, host=host, port=port, speed=speed, playing=not paused, datasets=datasets, verbose=verbose)
+
+
+def main(args) -> int:
+    """The ``deltahands view`` command (its parsed arguments)."""
+    import time
+
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"deltahands view: serving on {args.host}: anyone who can reach this address can watch and drive the env, load run directories and write datasets on this machine (docs/viewer.md)")
+    app = serve(args.task, args.hand, args.control, run=args.run, host=args.host, port=args.port, speed=args.speed, paused=args.paused, seed=args.seed, datasets=args.out, verbose=True)
+    print(f"deltahands view: {app.url} ({app.session.task}, {app.session.hand_name}, {app.session.control}); Ctrl+C stops")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.close()
+    return 0
