@@ -108,8 +108,10 @@ def _features(p: np.ndarray, reference: np.ndarray | None, angles: np.ndarray) -
     if reference is not None:
         rd = reference[:, :2] - reference.mean(axis=0)[:2]
         rest = np.arctan2(rd[:, 1], rd[:, 0])
-    else:
+    elif len(p) == len(angles):
         rest = angles
+    else:  # no twist to read (the synergies with one refuse this case before)
+        rest = ang
     # Wrapped differences, so a turn through +-pi of one finger does not flip the mean.
     turn = np.angle(np.mean(np.exp(1j * (ang - rest))))
     spread = float(np.linalg.norm(d, axis=1).mean())

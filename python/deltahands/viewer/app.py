@@ -32,7 +32,7 @@ if (!window.__dhKeys) {
   window.__dhKeys = new Set();
   const keys = "adwsrfqe";
   const field = () => {
-    for (const t of document.querySelectorAll("p, span, div")) {
+    for (const t of document.querySelectorAll("label, p, span, div")) {
       if (t.childElementCount === 0 && t.textContent.trim() === "wrist keys") {
         let e = t;
         while (e && !e.querySelector("input")) e = e.parentElement;
@@ -305,8 +305,17 @@ class ViewerApp:
         cam = dict(type(self.session.env.unwrapped)._camera)
         eye, target = np.asarray(cam.get("eye", (0.17, -0.22, 0.16))), np.asarray(cam.get("target", (0.0, 0.0, 0.05)))
         # Farther than the software renderer's square image: the page is wide and has a panel.
-        eye = target + 1.45 * (eye - target)
-        self.camera = (tuple(eye), tuple(target))
+        # The software renderer's view direction at one distance and field of view for
+        # every task: the page is wider than its square images.
+        self.fov = math.radians(34.0)
+        eye = target + 0.4 * (eye - target) / np.linalg.norm(eye - target)
+        # Looking a little right of the scene, which then sits in the free part of the page
+        # left of the panel.
+        f = target - eye
+        right = np.cross(f, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        shift = 0.2 * np.linalg.norm(f) * right
+        self.camera = (tuple(eye + shift), tuple(target + shift))
         ic = self.server.initial_camera
         ic.position, ic.look_at, ic.up = self.camera[0], self.camera[1], (0.0, 0.0, 1.0)
         for c in self.server.get_clients().values():
@@ -315,7 +324,7 @@ class ViewerApp:
     def _camera_for(self, client) -> None:
         client.camera.up_direction = (0.0, 0.0, 1.0)
         client.camera.position, client.camera.look_at = self.camera
-        client.camera.fov = math.radians(32.0)
+        client.camera.fov = self.fov
 
     # -- callbacks ----------------------------------------------------------------------
 

@@ -88,6 +88,12 @@ class Browser:
         xpath = f"//*[normalize-space(text())='{label}']/ancestor::*[.//*[@role='slider']][1]//*[@role='slider']"
         return self.wait(lambda: self.driver.find_element("xpath", xpath), 10.0, f"slider {label!r}")
 
+    def reveal(self, element):
+        """Scroll `element` into the middle of the panel (the panel scrolls, not the page)."""
+        self.driver.execute_script("arguments[0].scrollIntoView({block: 'center'});", element)
+        time.sleep(0.3)
+        return element
+
     def button(self, label: str):
         return self.wait(lambda: self.driver.find_element("xpath", f"//button[.//*[normalize-space(text())='{label}'] or normalize-space(text())='{label}']"), 10.0, f"button {label!r}")
 

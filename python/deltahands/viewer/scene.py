@@ -76,7 +76,9 @@ class SceneDrawer:
         self.hand_visible = True
 
     def clear(self) -> None:
-        for h in self.nodes.values():
+        for key, h in self.nodes.items():
+            if key != HAND and key in ("palm", "links", "carriages", "platforms", "tips"):
+                continue  # children of the hand's frame, removed with it
             for x in h if isinstance(h, list) else [h]:
                 x.remove()
         self.nodes = {}
