@@ -199,6 +199,7 @@ def test_the_server_survives_bad_input_from_the_page():
         assert "paper-9" in app.last_error
         app.load_run("/nonexistent/run")
         assert "argument `run`" in app.last_error
+        assert app.session.env_kwargs["action_mode"] == "delta"  # the training config's
         app.apply_choice("cloth", "paper-5", "synergy:square")
         assert app.last_error is None and app.session.task == "cloth"
         assert len(app.g_act) == 5  # the sliders follow the hand
@@ -213,6 +214,8 @@ def test_the_cli_reports_a_dead_run_and_a_taken_port(capsys):
 
     assert main(["view", "--run", "/nonexistent/run", "--port", "0"]) == 2
     assert "argument `run`" in capsys.readouterr().err
+    assert main(["view", "--task", "nope", "--port", "0"]) == 2
+    assert "unknown task 'nope'; allowed: cube" in capsys.readouterr().err
     with socket.socket() as sk:
         sk.bind(("127.0.0.1", 0))
         sk.listen()
@@ -236,7 +239,7 @@ def test_the_page_shows_the_hand_and_its_sliders_drive_the_env(tmp_path):
     browser = _browser_or_skip()
     from PIL import Image
 
-    app = serve("cube", port=0, paused=True, verbose=False)
+    app = serve("cube", port=0, paused=True, verbose=False, env_kwargs={"action_mode": "absolute"})
     b = browser.Browser()
     try:
         b.open(app.url)

@@ -314,6 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--task", default="cube", help=f"the task ({', '.join(task_names)}; default cube)")
     vw.add_argument("--hand", default="paper-9", help="preset name or TOML path (default paper-9)")
     vw.add_argument("--control", default="actuators", help="actuators, fingertips or synergy:<name> (default actuators)")
+    vw.add_argument("--action-mode", choices=["absolute", "delta"], help="default: the task's training config's (delta), the space recorded demos train in")
     vw.add_argument("--run", metavar="RUN_DIR", help="play this training run's policy (its env arguments replace the three above)")
     vw.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 for any free port)")
     vw.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)")

@@ -36,6 +36,11 @@ def serve(task: str = "cube", hand: str = "paper-9", control: str = "actuators",
     from .app import ViewerApp, _check_port
 
     _check_port(host, port)  # before building anything: a taken port is the cheapest error
+    if env_kwargs is None:  # the action space that `deltahands train` uses for the task
+        from ._trainer import training_env
+        from .. import tasks
+
+        env_kwargs = training_env(tasks.get(task).name)
     session = Session(task, hand, control, env_kwargs, seed=seed)
     if run:
         session.load_run(run)
@@ -48,7 +53,13 @@ def main(args) -> int:
 
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"deltahands view: serving on {args.host}: anyone who can reach this address can watch and drive the env, load run directories and write datasets on this machine (docs/viewer.md)")
-    app = serve(args.task, args.hand, args.control, run=args.run, host=args.host, port=args.port, speed=args.speed, paused=args.paused, seed=args.seed, datasets=args.out, verbose=True)
+    env = None
+    if args.action_mode is not None:
+        from ._trainer import training_env
+        from .. import tasks
+
+        env = dict(training_env(tasks.get(args.task).name), action_mode=args.action_mode)
+    app = serve(args.task, args.hand, args.control, run=args.run, host=args.host, port=args.port, speed=args.speed, paused=args.paused, seed=args.seed, datasets=args.out, env_kwargs=env, verbose=True)
     print(f"deltahands view: {app.url} ({app.session.task}, {app.session.hand_name}, {app.session.control}); Ctrl+C stops")
     try:
         while True:

@@ -5,4 +5,12 @@ loader and the demonstrations' Minari format. (The trainer's modules are being m
 from __future__ import annotations
 
 from ..demos import DEMO_SEED, _minari, dataset_name  # noqa: F401  (the Minari format of `deltahands datasets record`)
-from ..train import load_actor  # noqa: F401  (model.zip + vecnormalize.pkl + config.yaml, or an RLlib run)
+from ..train import load_actor, load_config  # noqa: F401  (model.zip + vecnormalize.pkl + config.yaml, or an RLlib run)
+
+
+def training_env(task: str) -> dict:
+    """The env arguments of `task`'s shipped training config besides hand and control (the
+    cube's, cap's, cloth's and cable's are delta mode): what `deltahands train` and
+    `deltahands datasets record` run, so demos recorded in the viewer train with them."""
+    cfg = load_config(None, {}, task=task)
+    return {k: v for k, v in cfg.get("env", {}).items() if k not in ("hand", "control", "num_threads")}

@@ -335,7 +335,12 @@ class ViewerApp:
 
     def _configure(self, task, hand, control) -> None:
         s = self.session
-        kw = {k: v for k, v in s.env_kwargs.items() if k not in ("hand", "control")} if task == s.task else {}
+        if task == s.task:
+            kw = {k: v for k, v in s.env_kwargs.items() if k not in ("hand", "control")}
+        else:  # a new task: its shipped training config's action space (delta mode)
+            from ._trainer import training_env
+
+            kw = training_env(tasks.get(task).name)
         s.configure(task, hand.strip() if isinstance(hand, str) else hand, control, kw, seed=int(self.g_seed.value))
         self._after_new_env()
         self._ok(f"built {s.task} with {s.hand_name}, {s.control}")

@@ -4,9 +4,10 @@ steps per second it reaches are printed beside the 20 of real time.
 
     python -m deltahands.viewer.bench [--steps 200] [--run TASK=RUN_DIR ...] [--no-browser]
 
-Without a run for a task, the policy is an untrained PPO of the task's shipped config (its
-network size, so its inference costs what a trained one's does), saved as a run directory
-in a temporary folder. One control step is the policy, the env step, the scene update sent
+Without a run for a task, the policy is the task's committed headline model
+(``training/results/<config>/headline``, in a checkout) or, where there is none (the cable),
+an untrained PPO of the task's shipped config (its network size, so its inference costs
+what a trained one's does), saved as a run directory in a temporary folder. One control step is the policy, the env step, the scene update sent
 to the page and, at 10 Hz, the panel.
 """
 
@@ -44,6 +45,16 @@ def untrained_run(task: str, run_dir: str, env: dict | None = None) -> str:
         yaml.safe_dump(cfg, f)
     venv.close()
     return run_dir
+
+
+def headline_run(task: str) -> str | None:
+    """The committed headline run of `task` in this checkout, if there is one."""
+    from .. import tasks
+
+    stem = os.path.splitext(tasks.get(task).train_config)[0]
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    d = os.path.join(root, "training", "results", stem, "headline")
+    return d if os.path.isfile(os.path.join(d, "model.zip")) else None
 
 
 def bench_task(task: str, run_dir: str, steps: int = 200, browser: bool = True) -> dict:
@@ -93,8 +104,11 @@ def main(argv=None) -> int:
     runs = dict(r.split("=", 1) for r in a.run)
     with tempfile.TemporaryDirectory() as tmp:
         for task in a.tasks:
-            run = runs.get(task) or untrained_run(task, os.path.join(tmp, task))
+            run = runs.get(task) or headline_run(task)
+            what = "trained" if run else "untrained"
+            run = run or untrained_run(task, os.path.join(tmp, task))
             r = bench_task(task, run, a.steps, browser=not a.no_browser)
+            print(f"{task}: policy of {run} ({what})")
             verdict = "keeps up" if r["steps_per_s"] >= 20 else "SLOWER than real time"
             print(f"{task}: {r['steps_per_s']:.0f} control steps/s ({verdict} with 20; {r['session_steps_per_s']:.0f}/s without the view), scene update {r['draw_ms_median']:.1f} ms median, {r['steps']} steps, {'a headless Chromium connected' if r['browser'] else 'no page'}")
     return 0

@@ -115,3 +115,47 @@ def settle(browser: Browser, seconds: float = 1.0, timeout: float = 20.0) -> np.
             return b
         a = b
     return a
+
+
+def dismiss_notifications(browser: Browser) -> None:
+    """Close the page's notifications (viser warns that WebGL runs in software)."""
+    browser.driver.execute_script("document.querySelectorAll('.mantine-Notification-closeButton, [class*=\"Notification\"] button').forEach(b => b.click());")
+    time.sleep(0.5)
+
+
+def main(argv=None) -> int:
+    """``python -m deltahands.viewer.browser TASK OUT.png [--run RUN_DIR] [--steps N]``: a
+    screenshot of the view after N control steps (how docs/images/viewer_*.png are made)."""
+    import argparse
+
+    from PIL import Image
+
+    from . import serve
+
+    p = argparse.ArgumentParser(prog="python -m deltahands.viewer.browser")
+    p.add_argument("task")
+    p.add_argument("out")
+    p.add_argument("--run")
+    p.add_argument("--driver", default=None, help="teleop, scripted or policy (default: policy with --run, else scripted)")
+    p.add_argument("--steps", type=int, default=40)
+    p.add_argument("--seed", type=int, default=1_000_000)
+    a = p.parse_args(argv)
+    app = serve(a.task, run=a.run, port=0, paused=True, seed=a.seed, verbose=False)
+    b = Browser()
+    try:
+        app.session.set_driver(a.driver or ("policy" if a.run else "scripted"))
+        b.open(app.url)
+        for _ in range(a.steps):
+            app.session.step()
+        app._dirty = True
+        dismiss_notifications(b)
+        Image.fromarray(settle(b)).save(a.out)
+        print(f"{a.out}: {app.session.task} after {a.steps} steps, seed {a.seed}")
+    finally:
+        b.close()
+        app.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

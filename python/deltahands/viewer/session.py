@@ -94,7 +94,7 @@ class Session:
             self._scripted = None
             if old is not None:
                 old.close()
-            self.reset(0 if seed is None else seed)
+            self.reset(getattr(self, "seed", 0) if seed is None else seed)
 
     def load_run(self, run_dir: str) -> None:
         """Play the policy of a finished training run (its env arguments become the env's).
