@@ -51,6 +51,7 @@ nav:
   - Learning:
       - Training: training.md
       - Demonstration datasets: datasets.md
+      - Live viewer and teleoperation: viewer.md
       - Training on Ray RLlib: rllib.md
       - Benchmarking action spaces: benchmarking.md
       - Using other libraries: other-libraries.md

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every test of the project: Rust formatting, the docs site's links, Rust lints and tests,
-# then the Python tests. Needs the package installed (`pip install -e '.[dev,train,docs]'`);
+# then the Python tests. Needs the package installed (`pip install -e '.[dev,train,docs,view]'`);
 # `.ci/run` does both.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -48,6 +48,7 @@ class Session:
         self.tracker: Callable | None = None
         self.tracker_synergy = None
         self.tracker_frame = None
+        self.tracker_reference = None
         self.recorder = None
         self.last_episode: dict | None = None
         self._listeners: list[Callable] = []
@@ -168,11 +169,12 @@ class Session:
             z[i] = float(np.clip(value, -1, 1))
             self.source = f"synergy:{synergy}"
 
-    def set_tracker(self, tracker: Callable | None, synergy=None, frame=None) -> None:
+    def set_tracker(self, tracker: Callable | None, synergy=None, frame=None, reference=None) -> None:
         """A tracker: `tracker()` returns operator fingertips X (3k) or None (no hand seen),
-        retargeted through `deltahands.teleop.retarget(X, synergy, hand, frame=frame)`."""
+        retargeted through `deltahands.teleop.retarget(X, synergy, hand, frame=frame,
+        reference=reference)` at every control step."""
         with self.lock:
-            self.tracker, self.tracker_synergy, self.tracker_frame = tracker, synergy, frame
+            self.tracker, self.tracker_synergy, self.tracker_frame, self.tracker_reference = tracker, synergy, frame, reference
             if tracker is not None:
                 self.source = "tracker"
 
@@ -190,8 +192,8 @@ class Session:
                 return m.target
             syn = self.tracker_synergy
             if isinstance(syn, str) and m.control == f"synergy:{syn.removeprefix('synergy:')}":
-                return teleop.latent(X, syn, self.hand, frame=self.tracker_frame)
-            return m.from_actuators(teleop.retarget(X, syn, self.hand, frame=self.tracker_frame))
+                return teleop.latent(X, syn, self.hand, frame=self.tracker_frame, reference=self.tracker_reference)
+            return m.from_actuators(teleop.retarget(X, syn, self.hand, frame=self.tracker_frame, reference=self.tracker_reference))
         return m.from_actuators(self.cmd_actuators)
 
     # -- stepping -----------------------------------------------------------------------
