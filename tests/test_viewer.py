@@ -3,7 +3,6 @@ itself in a real headless Chromium (skipped, with the reason, where none is inst
 
 import os
 import socket
-import time
 import urllib.request
 
 import gymnasium as gym
@@ -169,12 +168,6 @@ def test_a_teleop_recording_of_five_cube_episodes_loads_and_replays_bit_identica
     assert d.seeds == [2_000_000 + k for k in range(5)] and d.actions.shape[1] == 9
 
 
-def _free_port() -> int:
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        return sk.getsockname()[1]
-
-
 def test_a_port_in_use_is_an_error_naming_it(monkeypatch):
     with socket.socket() as sk:
         sk.bind(("127.0.0.1", 0))
@@ -254,7 +247,10 @@ def test_the_page_shows_the_hand_and_its_sliders_drive_the_env(tmp_path):
         hand_px = int(np.count_nonzero(np.abs(shown.astype(int) - hidden.astype(int)).max(axis=2) > 30))
         Image.fromarray(shown).save(tmp_path / "shown.png")
         Image.fromarray(hidden).save(tmp_path / "hidden.png")
-        print(f"browser test: {view.shape[1]}x{view.shape[0]} canvas, {colours} colours, std {view.std():.1f}; the hand covers {hand_px} pixels ({100 * hand_px / (w * h):.1f}% of the canvas)")
+        print(
+            f"browser test: {view.shape[1]}x{view.shape[0]} canvas, {colours} colours, std {view.std():.1f}; the "
+            f"hand covers {hand_px} pixels ({100 * hand_px / (w * h):.1f}% of the canvas)"
+        )
         assert hand_px > 0.01 * w * h, hand_px
         app.drawer.set_hand_visible(True)
 
@@ -270,7 +266,9 @@ def test_the_page_shows_the_hand_and_its_sliders_drive_the_env(tmp_path):
         b.reveal(b.button("Step")).click()
         b.wait(lambda: app.session.steps >= 1, 10, "a step")
         after = app.session.actuator_targets()[0]
-        print(f"browser test: slider a0 moved the env's actuator target from {1e3 * before:.2f} to {1e3 * after:.2f} mm")
+        print(
+            f"browser test: slider a0 moved the env's actuator target from {1e3 * before:.2f} to {1e3 * after:.2f} mm"
+        )
         assert after == pytest.approx(0.02, abs=1e-6) and abs(after - before) > 1e-3
 
         # The wrist keys: held keys reach the session through the page's script.

@@ -78,7 +78,9 @@ def _points(X) -> np.ndarray:
     if x.ndim == 1 and x.size % 3 == 0 and x.size > 0:
         x = x.reshape(-1, 3)
     if x.ndim != 2 or x.shape[1] != 3 or len(x) == 0:
-        raise ArgumentError(f"argument `X`: expected operator fingertips of shape (3k,) or (k, 3), got {list(np.shape(X))}")
+        raise ArgumentError(
+            f"argument `X`: expected operator fingertips of shape (3k,) or (k, 3), got {list(np.shape(X))}"
+        )
     if not np.isfinite(x).all():
         raise ArgumentError("argument `X`: operator fingertips must be finite")
     return x
@@ -93,7 +95,10 @@ def _synergy(synergy, hand) -> Synergy:
     if isinstance(synergy, Synergy):
         return synergy
     if not isinstance(synergy, str):
-        raise ArgumentError(f"argument `synergy`: expected None, a name ({', '.join(synergy_names())}) or a Synergy, got {type(synergy).__name__}")
+        raise ArgumentError(
+            f"argument `synergy`: expected None, a name ({', '.join(synergy_names())}) or a Synergy, got "
+            f"{type(synergy).__name__}"
+        )
     name = synergy.removeprefix("synergy:")
     key = (name, hand.to_toml())
     if key not in _SYNERGIES:
@@ -140,14 +145,22 @@ def latent(X, synergy, hand, *, frame: OperatorFrame | None = None, reference=No
     if reference is not None:
         ref = (frame or OperatorFrame()).to_hand(_points(reference))
         if ref.shape != p.shape:
-            raise ArgumentError(f"argument `reference`: expected the shape of X, {list(p.shape)}, got {list(ref.shape)}")
+            raise ArgumentError(
+                f"argument `reference`: expected the shape of X, {list(p.shape)}, got {list(ref.shape)}"
+            )
     elif any(d[0] == "twist" for d in dims) and len(p) != spec.num_fingers:
-        raise ArgumentError(f"argument `reference`: {s.name}'s twist needs the operator's neutral pose when X has {len(p)} points and the hand {spec.num_fingers} fingers")
+        raise ArgumentError(
+            f"argument `reference`: {s.name}'s twist needs the operator's neutral pose when X has {len(p)} points "
+            f"and the hand {spec.num_fingers} fingers"
+        )
     f = _features(p, ref, np.asarray(spec.finger_angles))
     z = np.empty(len(dims))
     for i, (name, lo, hi, _unit) in enumerate(dims):
         if name not in f:
-            raise ArgumentError(f"argument `synergy`: {s.name}'s dimension {name!r} has no tracker feature (known: {', '.join(_FEATURES)})")
+            raise ArgumentError(
+                f"argument `synergy`: {s.name}'s dimension {name!r} has no tracker feature (known: "
+                f"{', '.join(_FEATURES)})"
+            )
         z[i] = 2.0 * (f[name] - lo) / (hi - lo) - 1.0
     return np.clip(z, -1.0, 1.0)
 
@@ -164,9 +177,14 @@ def retarget(X, synergy, hand, *, frame: OperatorFrame | None = None, reference=
     if synergy is None:
         p = (frame or OperatorFrame()).to_hand(_points(X))
         if len(p) != spec.num_fingers:
-            raise ArgumentError(f"argument `X`: without a synergy X holds one target per finger, {spec.num_fingers} for {spec.name}, got {len(p)}")
+            raise ArgumentError(
+                f"argument `X`: without a synergy X holds one target per finger, {spec.num_fingers} for {spec.name}, "
+                f"got {len(p)}"
+            )
         return np.asarray(spec.ik(p)[0], float)
-    return np.asarray(_synergy(synergy, spec).actuators(latent(X, synergy, spec, frame=frame, reference=reference)), float)
+    return np.asarray(
+        _synergy(synergy, spec).actuators(latent(X, synergy, spec, frame=frame, reference=reference)), float
+    )
 
 
 def fit_latent(actuators, synergy, hand, z0=None) -> np.ndarray:

@@ -24,7 +24,20 @@ from .session import Session
 __all__ = ["Session", "serve", "main"]
 
 
-def serve(task: str = "cube", hand: str = "paper-9", control: str = "actuators", run: str | None = None, host: str = "127.0.0.1", port: int = 8080, speed: float = 1.0, paused: bool = False, seed: int = 0, datasets: str = "datasets", env_kwargs: dict | None = None, verbose: bool = True):
+def serve(
+    task: str = "cube",
+    hand: str = "paper-9",
+    control: str = "actuators",
+    run: str | None = None,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    speed: float = 1.0,
+    paused: bool = False,
+    seed: int = 0,
+    datasets: str = "datasets",
+    env_kwargs: dict | None = None,
+    verbose: bool = True,
+):
     """Start the viewer and return its `ViewerApp` (``app.url``, ``app.close()``). With
     `run`, the env is the run's and its policy plays."""
     try:
@@ -44,7 +57,9 @@ def serve(task: str = "cube", hand: str = "paper-9", control: str = "actuators",
     session = Session(task, hand, control, env_kwargs, seed=seed)
     if run:
         session.load_run(run)
-    return ViewerApp(session, host=host, port=port, speed=speed, playing=not paused, datasets=datasets, verbose=verbose)
+    return ViewerApp(
+        session, host=host, port=port, speed=speed, playing=not paused, datasets=datasets, verbose=verbose
+    )
 
 
 def main(args) -> int:
@@ -52,15 +67,34 @@ def main(args) -> int:
     import time
 
     if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(f"deltahands view: serving on {args.host}: anyone who can reach this address can watch and drive the env, load run directories and write datasets on this machine (docs/viewer.md)")
+        print(
+            f"deltahands view: serving on {args.host}: anyone who can reach this address can watch and drive the "
+            "env, load run directories and write datasets on this machine (docs/viewer.md)"
+        )
     env = None
     if args.action_mode is not None:
         from ._trainer import training_env
         from .. import tasks
 
         env = dict(training_env(tasks.get(args.task).name), action_mode=args.action_mode)
-    app = serve(args.task, args.hand, args.control, run=args.run, host=args.host, port=args.port, speed=args.speed, paused=args.paused, seed=args.seed, datasets=args.out, env_kwargs=env, verbose=True)
-    print(f"deltahands view: {app.url} ({app.session.task}, {app.session.hand_name}, {app.session.control}); Ctrl+C stops")
+    app = serve(
+        args.task,
+        args.hand,
+        args.control,
+        run=args.run,
+        host=args.host,
+        port=args.port,
+        speed=args.speed,
+        paused=args.paused,
+        seed=args.seed,
+        datasets=args.out,
+        env_kwargs=env,
+        verbose=True,
+    )
+    print(
+        f"deltahands view: {app.url} ({app.session.task}, {app.session.hand_name}, {app.session.control}); Ctrl+C "
+        "stops"
+    )
     try:
         while True:
             time.sleep(1.0)

@@ -5,7 +5,9 @@ loader and the demonstrations' Minari format. (The trainer's modules are being m
 from __future__ import annotations
 
 from ..demos import DEMO_SEED, _minari, dataset_name  # noqa: F401  (the Minari format of `deltahands datasets record`)
-from ..train import load_actor, load_config  # noqa: F401  (model.zip + vecnormalize.pkl + config.yaml, or an RLlib run)
+# load_actor: a run directory's policy (model.zip + vecnormalize.pkl + config.yaml, or an
+# RLlib run); load_config: a task's shipped training config.
+from ..train import load_actor, load_config  # noqa: F401
 
 
 def training_env(task: str) -> dict:

@@ -76,7 +76,10 @@ def _check_port(host: str, port: int) -> None:
     try:
         s.bind((host, port))
     except OSError as e:
-        raise PortInUseError(f"argument `--port`: port {port} on {host} is not free ({e.strerror}); pass another --port, or --port 0 for any free port") from None
+        raise PortInUseError(
+            f"argument `--port`: port {port} on {host} is not free ({e.strerror}); pass another --port, or --port 0 "
+            "for any free port"
+        ) from None
     finally:
         s.close()
 
@@ -94,7 +97,8 @@ def status_markdown(st: dict, fps: float | None = None) -> str:
     lines = [
         f"**{st['task']}** · {st['hand']} · {st['control']} ({st['action_mode']}) · driver **{st['driver']}**",
         "",
-        f"seed {st['seed']} · step {st['steps']} · return {st['return']:.3f} · is_success **{_fmt(st['is_success'])}**",
+        f"seed {st['seed']} · step {st['steps']} · return {st['return']:.3f} · is_success "
+        f"**{_fmt(st['is_success'])}**",
     ]
     if fps is not None:
         lines[-1] += f" · {fps:.1f} steps/s"
@@ -104,7 +108,11 @@ def status_markdown(st: dict, fps: float | None = None) -> str:
     lines += [f"| {k} | {_fmt(v)} |" for k, v in st["info"].items() if k != "is_success"]
     if st.get("last_episode"):
         e = st["last_episode"]
-        lines += ["", f"last episode: seed {e['seed']}, {e['steps']} steps, return {e['return']:.2f}, success {_fmt(e['is_success'])}"]
+        lines += [
+            "",
+            f"last episode: seed {e['seed']}, {e['steps']} steps, return {e['return']:.2f}, success "
+            f"{_fmt(e['is_success'])}",
+        ]
     if st.get("recording"):
         r = st["recording"]
         lines += ["", f"**recording**: {r['episodes']} episodes done, this one seeded {r['next_seed']}"]
@@ -114,7 +122,16 @@ def status_markdown(st: dict, fps: float | None = None) -> str:
 class ViewerApp:
     """A viser server showing `session`, on `host`:`port` (0 for any free port)."""
 
-    def __init__(self, session: Session, host: str = "127.0.0.1", port: int = 8080, speed: float = 1.0, playing: bool = True, datasets: str = "datasets", verbose: bool = True):
+    def __init__(
+        self,
+        session: Session,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        speed: float = 1.0,
+        playing: bool = True,
+        datasets: str = "datasets",
+        verbose: bool = True,
+    ):
         import viser
 
         _check_port(host, port)
@@ -124,7 +141,10 @@ class ViewerApp:
             # viser moves to the next free port silently; a URL the user did not ask for
             # would be a surprise (or another app's page), so say so and stop.
             self.server.stop()
-            raise PortInUseError(f"argument `--port`: port {port} on {host} was taken while starting (viser moved to {got}); pass another --port, or --port 0 for any free port")
+            raise PortInUseError(
+                f"argument `--port`: port {port} on {host} was taken while starting (viser moved to {got}); pass "
+                "another --port, or --port 0 for any free port"
+            )
         self.host, self.port = host, got
         self.session = session
         self.speed = float(speed)
@@ -200,18 +220,31 @@ class ViewerApp:
         self.g_message = gui.add_html("", order=0)
         with gui.add_folder("Env", order=1):
             self.g_task = gui.add_dropdown("task", tuple(tasks.names()), initial_value=s.task)
-            self.g_hand = gui.add_text("hand", s.hand_name, hint=f"a preset ({', '.join(HandSpec.presets())}) or the path of a hand TOML file")
-            self.g_control = gui.add_dropdown("control", CONTROLS, initial_value=s.control if s.control in CONTROLS else CONTROLS[0])
+            self.g_hand = gui.add_text(
+                "hand", s.hand_name, hint=f"a preset ({', '.join(HandSpec.presets())}) or the path of a hand TOML file"
+            )
+            self.g_control = gui.add_dropdown(
+                "control", CONTROLS, initial_value=s.control if s.control in CONTROLS else CONTROLS[0]
+            )
             self.g_apply = gui.add_button("Apply")
             self.g_seed = gui.add_number("seed", s.seed, step=1)
             self.g_reset = gui.add_button("Reset with seed")
         with gui.add_folder("Playback", order=2):
-            self.g_run = gui.add_text("run dir", s.run_dir or "", hint="a training run directory (model.zip, vecnormalize.pkl, config.yaml)")
+            self.g_run = gui.add_text(
+                "run dir", s.run_dir or "", hint="a training run directory (model.zip, vecnormalize.pkl, config.yaml)"
+            )
             self.g_load = gui.add_button("Load run")
             self.g_driver = gui.add_dropdown("driver", DRIVERS, initial_value=s.driver)
             self.g_play = gui.add_button("Pause" if self.playing else "Play")
             self.g_step = gui.add_button("Step")
-            self.g_speed = gui.add_slider("speed", min=0.05, max=1.0, step=0.05, initial_value=min(1.0, self.speed), hint="fraction of real time (1 = 20 control steps per second)")
+            self.g_speed = gui.add_slider(
+                "speed",
+                min=0.05,
+                max=1.0,
+                step=0.05,
+                initial_value=min(1.0, self.speed),
+                hint="fraction of real time (1 = 20 control steps per second)",
+            )
             self.g_show_hand = gui.add_checkbox("show hand", True)
         with gui.add_folder("Status", order=3):
             self.g_status = gui.add_markdown(status_markdown(s.status()))
@@ -248,15 +281,31 @@ class ViewerApp:
             self.g_source = gui.add_markdown(f"input: **{s.source}**")
             with gui.add_folder("Actuators (mm)"):
                 for i, st in enumerate(s.mapper.stroke):
-                    h = gui.add_slider(f"a{i}", min=0.0, max=float(st * 1e3), step=0.05, initial_value=float(s.cmd_actuators[i] * 1e3))
-                    h.on_update(self._guard(lambda e, i=i, h=h: e.client is not None and s.set_actuator(i, h.value * 1e-3)))
+                    h = gui.add_slider(
+                        f"a{i}", min=0.0, max=float(st * 1e3), step=0.05, initial_value=float(s.cmd_actuators[i] * 1e3)
+                    )
+                    h.on_update(
+                        self._guard(lambda e, i=i, h=h: e.client is not None and s.set_actuator(i, h.value * 1e-3))
+                    )
                     self.g_act.append(h)
             with gui.add_folder("Fingertips (hand frame, mm)", expand_by_default=False):
                 for k in range(s.hand.num_fingers):
                     row = []
                     for j, axis in enumerate("xyz"):
-                        h = gui.add_slider(f"f{k} {axis}", min=float(math.floor(lo[k, j])), max=float(math.ceil(hi[k, j])), step=0.1, initial_value=float(np.clip(s.cmd_tips[k, j] * 1e3, lo[k, j], hi[k, j])))
-                        h.on_update(self._guard(lambda e, k=k: e.client is not None and s.set_tip(k, [x.value * 1e-3 for x in self.g_tip[k]])))
+                        h = gui.add_slider(
+                            f"f{k} {axis}",
+                            min=float(math.floor(lo[k, j])),
+                            max=float(math.ceil(hi[k, j])),
+                            step=0.1,
+                            initial_value=float(np.clip(s.cmd_tips[k, j] * 1e3, lo[k, j], hi[k, j])),
+                        )
+                        h.on_update(
+                            self._guard(
+                                lambda e, k=k: (
+                                    e.client is not None and s.set_tip(k, [x.value * 1e-3 for x in self.g_tip[k]])
+                                )
+                            )
+                        )
                         row.append(h)
                     self.g_tip.append(row)
             for name in ("square", "circle", "circle_xy"):
@@ -267,15 +316,33 @@ class ViewerApp:
                     syn = teleop._synergy(name, s.hand)
                     hs = []
                     for i, (dim, a, b, unit) in enumerate(syn.dims):
-                        h = gui.add_slider(dim, min=-1.0, max=1.0, step=0.01, initial_value=float(s.cmd_latents[name][i]), hint=f"-1 = {a:.4g} {unit}, +1 = {b:.4g} {unit}")
-                        h.on_update(self._guard(lambda e, name=name, i=i, h=h: e.client is not None and s.set_latent(name, i, h.value)))
+                        h = gui.add_slider(
+                            dim,
+                            min=-1.0,
+                            max=1.0,
+                            step=0.01,
+                            initial_value=float(s.cmd_latents[name][i]),
+                            hint=f"-1 = {a:.4g} {unit}, +1 = {b:.4g} {unit}",
+                        )
+                        h.on_update(
+                            self._guard(
+                                lambda e, name=name, i=i, h=h: e.client is not None and s.set_latent(name, i, h.value)
+                            )
+                        )
                         hs.append(h)
                     self.g_lat[name] = hs
             wrist = s.mapper.wrist_dim
-            hint = "hold D/A (x), W/S (y), R/F (z), Q/E (yaw) with the pointer on the 3D view" if wrist else "this env has no wrist"
+            hint = (
+                "hold D/A (x), W/S (y), R/F (z), Q/E (yaw) with the pointer on the 3D view"
+                if wrist
+                else "this env has no wrist"
+            )
             self.g_keys = gui.add_text("wrist keys", "", hint=hint)
             self.g_keys.on_update(self._guard(lambda e: setattr(s, "keys", self.g_keys.value)))
-            gui.add_html(f"<div style='font-size:0.8em;color:#666'>{hint}</div><img src='x:' style='display:none' onerror='{_KEYS_JS.replace(chr(39), chr(34))}'>")
+            gui.add_html(
+                f"<div style='font-size:0.8em;color:#666'>{hint}</div><img src='x:' style='display:none' "
+                f"onerror='{_KEYS_JS.replace(chr(39), chr(34))}'>"
+            )
 
     def _sync_teleop(self) -> None:
         """Move the sliders to the session's command (after a reset or a new env)."""

@@ -7,8 +7,9 @@ steps per second it reaches are printed beside the 20 of real time.
 Without a run for a task, the policy is the task's committed headline model
 (``training/results/<config>/headline``, in a checkout) or, where there is none (the cable),
 an untrained PPO of the task's shipped config (its network size, so its inference costs
-what a trained one's does), saved as a run directory in a temporary folder. One control step is the policy, the env step, the scene update sent
-to the page and, at 10 Hz, the panel.
+what a trained one's does), saved as a run directory in a temporary folder. One control
+step is the policy, the env step, the scene update sent to the page and, at 10 Hz, the
+panel.
 """
 
 from __future__ import annotations
@@ -87,7 +88,14 @@ def bench_task(task: str, run_dir: str, steps: int = 200, browser: bool = True) 
         app.playing = False
         n = app.frames - f0
         draws = sorted(app.draw_times[-n:])
-        return {"task": task, "steps": n, "steps_per_s": n / dt, "session_steps_per_s": alone, "draw_ms_median": 1e3 * draws[len(draws) // 2], "browser": browser}
+        return {
+            "task": task,
+            "steps": n,
+            "steps_per_s": n / dt,
+            "session_steps_per_s": alone,
+            "draw_ms_median": 1e3 * draws[len(draws) // 2],
+            "browser": browser,
+        }
     finally:
         if b is not None:
             b.close()
@@ -110,7 +118,11 @@ def main(argv=None) -> int:
             r = bench_task(task, run, a.steps, browser=not a.no_browser)
             print(f"{task}: policy of {run} ({what})")
             verdict = "keeps up" if r["steps_per_s"] >= 20 else "SLOWER than real time"
-            print(f"{task}: {r['steps_per_s']:.0f} control steps/s ({verdict} with 20; {r['session_steps_per_s']:.0f}/s without the view), scene update {r['draw_ms_median']:.1f} ms median, {r['steps']} steps, {'a headless Chromium connected' if r['browser'] else 'no page'}")
+            print(
+                f"{task}: {r['steps_per_s']:.0f} control steps/s ({verdict} with 20; "
+                f"{r['session_steps_per_s']:.0f}/s without the view), scene update {r['draw_ms_median']:.1f} ms "
+                f"median, {r['steps']} steps, {'a headless Chromium connected' if r['browser'] else 'no page'}"
+            )
     return 0
 
 

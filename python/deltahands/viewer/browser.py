@@ -16,7 +16,16 @@ import time
 import numpy as np
 
 #: Chromium's flags: headless, SwiftShader's WebGL on the CPU, a fixed window size.
-FLAGS = ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--window-size=1280,800", "--hide-scrollbars")
+FLAGS = (
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-dev-shm-usage",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--ignore-gpu-blocklist",
+    "--window-size=1280,800",
+    "--hide-scrollbars",
+)
 
 
 def find() -> tuple[str, str] | str:
@@ -25,8 +34,27 @@ def find() -> tuple[str, str] | str:
         import selenium  # noqa: F401
     except ImportError:
         return "selenium is not installed (pip install 'deltahands[dev]')"
-    chrome = next((p for p in (os.environ.get("DELTAHANDS_CHROMIUM"), shutil.which("chromium"), shutil.which("chromium-browser"), shutil.which("google-chrome")) if p), None)
-    driver = next((p for p in (os.environ.get("DELTAHANDS_CHROMEDRIVER"), shutil.which("chromedriver"), "/usr/bin/chromedriver") if p and os.path.exists(p)), None)
+    chrome = next(
+        (
+            p
+            for p in (
+                os.environ.get("DELTAHANDS_CHROMIUM"),
+                shutil.which("chromium"),
+                shutil.which("chromium-browser"),
+                shutil.which("google-chrome"),
+            )
+            if p
+        ),
+        None,
+    )
+    driver = next(
+        (
+            p
+            for p in (os.environ.get("DELTAHANDS_CHROMEDRIVER"), shutil.which("chromedriver"), "/usr/bin/chromedriver")
+            if p and os.path.exists(p)
+        ),
+        None,
+    )
     if chrome is None or driver is None:
         return "no Chromium and chromedriver (apt-get install chromium chromium-driver; .ci/run does)"
     return chrome, driver
@@ -54,7 +82,11 @@ class Browser:
         """Load the page and wait until its panel and its 3D canvas are there."""
         self.driver.get(url)
         self.wait_for_text("reward term", timeout)
-        self.wait(lambda: self.driver.execute_script("return document.querySelectorAll('canvas').length > 0"), timeout, "the 3D canvas")
+        self.wait(
+            lambda: self.driver.execute_script("return document.querySelectorAll('canvas').length > 0"),
+            timeout,
+            "the 3D canvas",
+        )
 
     def wait(self, cond, timeout: float = 20.0, what: str = "the page"):
         t = time.monotonic()
@@ -79,7 +111,10 @@ class Browser:
 
     def canvas_box(self) -> tuple[int, int, int, int]:
         """The 3D canvas's (x, y, w, h) in screenshot pixels."""
-        r = self.driver.execute_script("const c=[...document.querySelectorAll('canvas')].sort((a,b)=>b.width*b.height-a.width*a.height)[0].getBoundingClientRect(); return [c.x,c.y,c.width,c.height, window.devicePixelRatio];")
+        r = self.driver.execute_script(
+            "const c=[...document.querySelectorAll('canvas')].sort((a,b)=>b.width*b.height-a.width*a.height)[0]"
+            ".getBoundingClientRect(); return [c.x,c.y,c.width,c.height, window.devicePixelRatio];"
+        )
         d = r[4]
         return int(r[0] * d), int(r[1] * d), int(r[2] * d), int(r[3] * d)
 
@@ -95,7 +130,13 @@ class Browser:
         return element
 
     def button(self, label: str):
-        return self.wait(lambda: self.driver.find_element("xpath", f"//button[.//*[normalize-space(text())='{label}'] or normalize-space(text())='{label}']"), 10.0, f"button {label!r}")
+        return self.wait(
+            lambda: self.driver.find_element(
+                "xpath", f"//button[.//*[normalize-space(text())='{label}'] or normalize-space(text())='{label}']"
+            ),
+            10.0,
+            f"button {label!r}",
+        )
 
     def close(self) -> None:
         try:
@@ -119,7 +160,10 @@ def settle(browser: Browser, seconds: float = 1.0, timeout: float = 20.0) -> np.
 
 def dismiss_notifications(browser: Browser) -> None:
     """Close the page's notifications (viser warns that WebGL runs in software)."""
-    browser.driver.execute_script("document.querySelectorAll('.mantine-Notification-closeButton, [class*=\"Notification\"] button').forEach(b => b.click());")
+    browser.driver.execute_script(
+        "document.querySelectorAll('.mantine-Notification-closeButton, [class*=\"Notification\"] button').forEach(b "
+        "=> b.click());"
+    )
     time.sleep(0.5)
 
 
@@ -136,7 +180,9 @@ def main(argv=None) -> int:
     p.add_argument("task")
     p.add_argument("out")
     p.add_argument("--run")
-    p.add_argument("--driver", default=None, help="teleop, scripted or policy (default: policy with --run, else scripted)")
+    p.add_argument(
+        "--driver", default=None, help="teleop, scripted or policy (default: policy with --run, else scripted)"
+    )
     p.add_argument("--steps", type=int, default=40)
     p.add_argument("--seed", type=int, default=1_000_000)
     a = p.parse_args(argv)

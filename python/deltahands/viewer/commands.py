@@ -56,7 +56,9 @@ class ActionMapper:
             self.synergy = self.control.split(":", 1)[1]
             hand_dim = teleop._synergy(self.synergy, self.hand).latent_dim
         else:
-            raise ArgumentError(f"argument `control`: the viewer drives actuators, fingertips or synergy:<name>, not {self.control!r}")
+            raise ArgumentError(
+                f"argument `control`: the viewer drives actuators, fingertips or synergy:<name>, not {self.control!r}"
+            )
         self.hand_dim = hand_dim
         self.wrist_dim = int(env.action_space.shape[0]) - hand_dim
         self.layout = {}
@@ -99,7 +101,11 @@ class ActionMapper:
 
     def reset(self, obs) -> None:
         """Track the driver's target from a reset's observation (its actuator targets)."""
-        a = np.asarray(obs[self.layout["actuator_targets"]], float) if "actuator_targets" in self.layout else 0.5 * self.stroke
+        a = (
+            np.asarray(obs[self.layout["actuator_targets"]], float)
+            if "actuator_targets" in self.layout
+            else 0.5 * self.stroke
+        )
         self.target = self.from_actuators(a)
 
     def action(self, target, wrist=None) -> np.ndarray:

@@ -30,7 +30,15 @@ class Recorder:
     def begin(self, seed: int, obs) -> None:
         if seed != self.next_seed:
             raise ValueError(f"episode seeded {seed}, the recording's next seed is {self.next_seed}")
-        self.current = {"seed": int(seed), "obs": [np.asarray(obs, np.float32)], "actions": [], "rewards": [], "terminations": [], "truncations": [], "infos": {}}
+        self.current = {
+            "seed": int(seed),
+            "obs": [np.asarray(obs, np.float32)],
+            "actions": [],
+            "rewards": [],
+            "terminations": [],
+            "truncations": [],
+            "infos": {},
+        }
 
     def step(self, action, obs, reward, terminated, truncated, info) -> None:
         c = self.current
@@ -58,7 +66,9 @@ class Recorder:
         self.episodes.append(c)
         return True
 
-    def save(self, env, out: str, task: str, hand: str, control: str, env_kwargs: dict, dataset_id: str | None = None) -> dict:
+    def save(
+        self, env, out: str, task: str, hand: str, control: str, env_kwargs: dict, dataset_id: str | None = None
+    ) -> dict:
         """Write the finished episodes under the datasets root `out`; returns a summary
         with the dataset's `path`."""
         minari = _trainer._minari()

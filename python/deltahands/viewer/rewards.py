@@ -34,7 +34,9 @@ def _cap(cfg, before, info, a2):
     dtheta = 2 * math.pi * (float(info["turns"]) - float(before["turns"]))
     t = {"rotation": rw["rotation"] * float(np.clip(dtheta, -rw["clip"], rw["clip"]))}
     if cfg["remove"] and before.get("released", False):
-        t["lift"] = rw["lift"] * float(np.clip(float(info["lift"]) - float(before["lift"]), -rw["lift_clip"], rw["lift_clip"]))
+        t["lift"] = rw["lift"] * float(
+            np.clip(float(info["lift"]) - float(before["lift"]), -rw["lift_clip"], rw["lift_clip"])
+        )
     t["success"] = rw["success"] if info["is_success"] else 0.0
     t["fall"] = -rw["fall"] if info.get("bottle_fallen") else 0.0
     return t, "proximity + energy"

@@ -87,7 +87,15 @@ class SceneDrawer:
     @staticmethod
     def _signature(s: dict):
         bodies = tuple((b["kind"], bool(b["wire"]), tuple(np.round(b["size"], 6))) for b in s["bodies"])
-        return (len(s["tips"]), float(s["palm_half"]), float(s["tip_radius"]), bodies, np.shape(s.get("cloth")), np.shape(s.get("cable")), np.shape(s.get("cable_goal")))
+        return (
+            len(s["tips"]),
+            float(s["palm_half"]),
+            float(s["tip_radius"]),
+            bodies,
+            np.shape(s.get("cloth")),
+            np.shape(s.get("cable")),
+            np.shape(s.get("cable_goal")),
+        )
 
     def set_hand_visible(self, visible: bool) -> None:
         """Show or hide the palm, links, platforms and tips (the browser test's reference
@@ -105,24 +113,64 @@ class SceneDrawer:
         nd["table"] = sc.add_box("/table", dimensions=(2 * t, 2 * t, 0.004), color=_TABLE, position=(0, 0, -0.002))
         ticks = np.linspace(-t, t, 7)
         grid = [[(x, -t, 0.0002), (x, t, 0.0002)] for x in ticks] + [[(-t, x, 0.0002), (t, x, 0.0002)] for x in ticks]
-        nd["grid"] = sc.add_line_segments("/table_grid", np.asarray(grid, np.float32), colors=(176, 162, 140), thickness=1.0, thickness_units="screen")
+        nd["grid"] = sc.add_line_segments(
+            "/table_grid",
+            np.asarray(grid, np.float32),
+            colors=(176, 162, 140),
+            thickness=1.0,
+            thickness_units="screen",
+        )
         nd[HAND] = sc.add_frame(HAND, show_axes=False, visible=self.hand_visible)
         ph = float(s["palm_half"])
         nd["palm"] = sc.add_box(f"{HAND}/palm", dimensions=(2 * ph, 2 * ph, 0.01), color=_PALM)
-        nd["links"] = sc.add_line_segments(f"{HAND}/links", np.zeros((3 * n, 2, 3), np.float32), colors=_LINK, thickness=0.0016, thickness_units="world")
-        nd["carriages"] = sc.add_point_cloud(f"{HAND}/carriages", np.zeros((3 * n, 3), np.float32), colors=_CARRIAGE, point_size=0.0025, point_shape="circle")
+        nd["links"] = sc.add_line_segments(
+            f"{HAND}/links",
+            np.zeros((3 * n, 2, 3), np.float32),
+            colors=_LINK,
+            thickness=0.0016,
+            thickness_units="world",
+        )
+        nd["carriages"] = sc.add_point_cloud(
+            f"{HAND}/carriages",
+            np.zeros((3 * n, 3), np.float32),
+            colors=_CARRIAGE,
+            point_size=0.0025,
+            point_shape="circle",
+        )
         faces = np.arange(3 * n, dtype=np.uint32).reshape(n, 3)
-        nd["platforms"] = sc.add_mesh_simple(f"{HAND}/platforms", np.zeros((3 * n, 3), np.float32), faces, color=_PLATFORM, side="double", flat_shading=True)
+        nd["platforms"] = sc.add_mesh_simple(
+            f"{HAND}/platforms",
+            np.zeros((3 * n, 3), np.float32),
+            faces,
+            color=_PLATFORM,
+            side="double",
+            flat_shading=True,
+        )
         v, f = _sphere(float(s["tip_radius"]))
-        nd["tips"] = sc.add_batched_meshes_simple(f"{HAND}/tips", v, f, batched_wxyzs=np.tile([1.0, 0, 0, 0], (n, 1)), batched_positions=np.zeros((n, 3)), batched_colors=np.asarray(_TIP, np.uint8))
+        nd["tips"] = sc.add_batched_meshes_simple(
+            f"{HAND}/tips",
+            v,
+            f,
+            batched_wxyzs=np.tile([1.0, 0, 0, 0], (n, 1)),
+            batched_positions=np.zeros((n, 3)),
+            batched_colors=np.asarray(_TIP, np.uint8),
+        )
         bodies = []
         for k, b in enumerate(s["bodies"]):
             col = tuple(int(c) for c in b["colour"])
             if b["kind"] == "box":
-                h = sc.add_box(f"/bodies/{k}", dimensions=tuple(2 * np.asarray(b["size"])), color=col, wireframe=bool(b["wire"]))
+                h = sc.add_box(
+                    f"/bodies/{k}", dimensions=tuple(2 * np.asarray(b["size"])), color=col, wireframe=bool(b["wire"])
+                )
             else:
                 # A cylinder along its local z (the renderer's convention and viser's).
-                h = sc.add_cylinder(f"/bodies/{k}", radius=float(b["size"][0]), height=2 * float(b["size"][1]), color=col, radial_segments=24)
+                h = sc.add_cylinder(
+                    f"/bodies/{k}",
+                    radius=float(b["size"][0]),
+                    height=2 * float(b["size"][1]),
+                    color=col,
+                    radial_segments=24,
+                )
             bodies.append(h)
         nd["bodies"] = bodies
         if "cloth" in s:
@@ -130,17 +178,30 @@ class SceneDrawer:
             zero = np.zeros((m * m, 3), np.float32)
             # The half that moves in a fold red, the half that stays blue.
             nd["cloth"] = [
-                sc.add_mesh_simple("/cloth/moving", zero, _grid_faces(m, range(0, m // 2)), color=_CLOTH[0], side="double"),
-                sc.add_mesh_simple("/cloth/staying", zero, _grid_faces(m, range(m // 2, m - 1)), color=_CLOTH[1], side="double"),
+                sc.add_mesh_simple(
+                    "/cloth/moving", zero, _grid_faces(m, range(0, m // 2)), color=_CLOTH[0], side="double"
+                ),
+                sc.add_mesh_simple(
+                    "/cloth/staying", zero, _grid_faces(m, range(m // 2, m - 1)), color=_CLOTH[1], side="double"
+                ),
             ]
         if "cable" in s:
             v, f = tube(np.asarray(s["cable"]), 0.0035)
             nd["cable"] = sc.add_mesh_simple("/cable/tube", v, f, color=_CABLE)
             ev, ef = _sphere(0.0037, 1)
-            nd["cable_ends"] = sc.add_batched_meshes_simple("/cable/ends", ev, ef, batched_wxyzs=np.tile([1.0, 0, 0, 0], (2, 1)), batched_positions=np.zeros((2, 3)), batched_colors=np.asarray(_CABLE_END, np.uint8))
+            nd["cable_ends"] = sc.add_batched_meshes_simple(
+                "/cable/ends",
+                ev,
+                ef,
+                batched_wxyzs=np.tile([1.0, 0, 0, 0], (2, 1)),
+                batched_positions=np.zeros((2, 3)),
+                batched_colors=np.asarray(_CABLE_END, np.uint8),
+            )
         if "cable_goal" in s and len(s["cable_goal"]) > 1:
             g = np.asarray(s["cable_goal"], np.float32)
-            nd["cable_goal"] = sc.add_line_segments("/cable/goal", np.stack([g[:-1], g[1:]], 1), colors=_GOAL, thickness=3.0, thickness_units="screen")
+            nd["cable_goal"] = sc.add_line_segments(
+                "/cable/goal", np.stack([g[:-1], g[1:]], 1), colors=_GOAL, thickness=3.0, thickness_units="screen"
+            )
         self.signature = self._signature(s)
 
     def draw(self, s: dict) -> None:

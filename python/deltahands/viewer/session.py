@@ -38,7 +38,14 @@ def _hand_name(hand) -> str:
 class Session:
     """An env, its driver and its teleoperation command."""
 
-    def __init__(self, task: str = "cube", hand: str = "paper-9", control: str = "actuators", env_kwargs: dict | None = None, seed: int = 0):
+    def __init__(
+        self,
+        task: str = "cube",
+        hand: str = "paper-9",
+        control: str = "actuators",
+        env_kwargs: dict | None = None,
+        seed: int = 0,
+    ):
         self.lock = threading.RLock()
         self.env = None
         self.policy: Callable | None = None
@@ -56,17 +63,24 @@ class Session:
 
     # -- building ---------------------------------------------------------------------
 
-    def configure(self, task: str, hand: str, control: str, env_kwargs: dict | None = None, seed: int | None = None) -> None:
+    def configure(
+        self, task: str, hand: str, control: str, env_kwargs: dict | None = None, seed: int | None = None
+    ) -> None:
         """Build the env of `task` with `hand` and `control` (and any other env arguments);
         raises UnknownNameError / ConfigError / ArgumentError naming the argument, leaving
         the running env untouched. Drops a loaded policy (its action space was another's)."""
         entry = tasks.get(task)
         if not isinstance(hand, str) or not hand.strip():
-            raise ArgumentError(f"argument `hand`: expected a preset name ({', '.join(HandSpec.presets())}) or a TOML path, got {hand!r}")
+            raise ArgumentError(
+                f"argument `hand`: expected a preset name ({', '.join(HandSpec.presets())}) or a TOML path, got "
+                f"{hand!r}"
+            )
         if hand.endswith(".toml") and not os.path.isfile(hand):
             raise ArgumentError(f"argument `hand`: no hand file {hand!r} (a preset name or the path of a TOML file)")
         spec = resolve_hand(hand)
-        kw = {k: v for k, v in (env_kwargs or {}).items() if k not in ("hand", "control", "num_threads", "render_mode")}
+        kw = {
+            k: v for k, v in (env_kwargs or {}).items() if k not in ("hand", "control", "num_threads", "render_mode")
+        }
         kw.update(hand=hand, control=control)
         if control.startswith("synergy:"):
             teleop._synergy(control, spec)  # an unknown synergy names the allowed ones
@@ -101,7 +115,10 @@ class Session:
         """Play the policy of a finished training run (its env arguments become the env's).
         A directory that is not a finished run raises ArgumentError naming it."""
         if not isinstance(run_dir, str) or not os.path.isdir(run_dir):
-            raise ArgumentError(f"argument `run`: {run_dir!r} is not a directory (a training run: model.zip, vecnormalize.pkl, config.yaml)")
+            raise ArgumentError(
+                f"argument `run`: {run_dir!r} is not a directory (a training run: model.zip, vecnormalize.pkl, "
+                "config.yaml)"
+            )
         if not os.path.isfile(os.path.join(run_dir, "config.yaml")):
             raise ArgumentError(f"argument `run`: {run_dir!r} holds no config.yaml (not a training run directory)")
         from ._trainer import load_actor
@@ -111,7 +128,9 @@ class Session:
         except ArgumentError:
             raise
         except Exception as e:  # a broken model.zip or statistics file: say which run
-            raise ArgumentError(f"argument `run`: cannot load the policy of {run_dir!r}: {type(e).__name__}: {e}") from e
+            raise ArgumentError(
+                f"argument `run`: cannot load the policy of {run_dir!r}: {type(e).__name__}: {e}"
+            ) from e
         env = dict(cfg.get("env", {}))
         self.configure(tasks.get(cfg["env_id"]).name, env.pop("hand", "paper-9"), env.pop("control", "actuators"), env)
         with self.lock:
@@ -123,12 +142,16 @@ class Session:
             raise ArgumentError(f"argument `driver`: expected one of {', '.join(DRIVERS)}, got {driver!r}")
         with self.lock:
             if driver == "policy" and self.policy is None:
-                raise ArgumentError("argument `driver`: no policy loaded (give a run directory: --run RUN_DIR or the page's run field)")
+                raise ArgumentError(
+                    "argument `driver`: no policy loaded (give a run directory: --run RUN_DIR or the page's run field)"
+                )
             if driver == "scripted" and self._scripted is None:
                 try:
                     self._scripted = self.entry.policy()(self.env, commands="actuators")
                 except Exception as e:
-                    raise ArgumentError(f"argument `driver`: the {self.task} scripted policy cannot drive this env: {e}") from e
+                    raise ArgumentError(
+                        f"argument `driver`: the {self.task} scripted policy cannot drive this env: {e}"
+                    ) from e
                 self._scripted.reset()
             self.driver = driver
 
@@ -144,7 +167,11 @@ class Session:
         a = self.mapper.actuators(self.mapper.target)
         self.cmd_actuators = a
         self.cmd_tips = np.asarray(self.hand.fk(a), float)
-        self.cmd_latents = {name.split(":")[1]: teleop.fit_latent(a, name, self.hand) for name in CONTROLS if name.startswith("synergy:")}
+        self.cmd_latents = {
+            name.split(":")[1]: teleop.fit_latent(a, name, self.hand)
+            for name in CONTROLS
+            if name.startswith("synergy:")
+        }
         self.source = "actuators"
 
     def set_actuator(self, i: int, value_m: float) -> None:
@@ -174,7 +201,12 @@ class Session:
         retargeted through `deltahands.teleop.retarget(X, synergy, hand, frame=frame,
         reference=reference)` at every control step."""
         with self.lock:
-            self.tracker, self.tracker_synergy, self.tracker_frame, self.tracker_reference = tracker, synergy, frame, reference
+            self.tracker, self.tracker_synergy, self.tracker_frame, self.tracker_reference = (
+                tracker,
+                synergy,
+                frame,
+                reference,
+            )
             if tracker is not None:
                 self.source = "tracker"
 
@@ -193,7 +225,9 @@ class Session:
             syn = self.tracker_synergy
             if isinstance(syn, str) and m.control == f"synergy:{syn.removeprefix('synergy:')}":
                 return teleop.latent(X, syn, self.hand, frame=self.tracker_frame, reference=self.tracker_reference)
-            return m.from_actuators(teleop.retarget(X, syn, self.hand, frame=self.tracker_frame, reference=self.tracker_reference))
+            return m.from_actuators(
+                teleop.retarget(X, syn, self.hand, frame=self.tracker_frame, reference=self.tracker_reference)
+            )
         return m.from_actuators(self.cmd_actuators)
 
     # -- stepping -----------------------------------------------------------------------
@@ -244,7 +278,13 @@ class Session:
             self.ret += float(r)
             status = self.status()
             if term or trunc:
-                self.last_episode = {"seed": self.seed, "steps": self.steps, "return": self.ret, "is_success": bool(info.get("is_success")), "terminated": bool(term)}
+                self.last_episode = {
+                    "seed": self.seed,
+                    "steps": self.steps,
+                    "return": self.ret,
+                    "is_success": bool(info.get("is_success")),
+                    "terminated": bool(term),
+                }
                 if self.recorder is not None:
                     self.recorder.end()
                 self.reset()
@@ -278,7 +318,9 @@ class Session:
                 "terms": dict(self.terms),
                 "info": info,
                 "is_success": bool(info.get("is_success", False)),
-                "recording": None if self.recorder is None else {"episodes": len(self.recorder.episodes), "next_seed": self.recorder.next_seed},
+                "recording": None
+                if self.recorder is None
+                else {"episodes": len(self.recorder.episodes), "next_seed": self.recorder.next_seed},
                 "last_episode": self.last_episode,
             }
 
