@@ -58,7 +58,7 @@ def headline_run(task: str) -> str | None:
     return d if os.path.isfile(os.path.join(d, "model.zip")) else None
 
 
-def bench_task(task: str, run_dir: str, steps: int = 200, browser: bool = True) -> dict:
+def bench_task(task: str, run_dir: str, steps: int = 200, browser: bool = True, realtime_steps: int = 60) -> dict:
     """Control steps per second of the viewer playing `run_dir`'s policy on `task`."""
     from . import serve
 
@@ -87,12 +87,20 @@ def bench_task(task: str, run_dir: str, steps: int = 200, browser: bool = True) 
         dt = time.perf_counter() - t0
         app.playing = False
         n = app.frames - f0
+        # Then at the default speed: does the loop hold 20 steps per second?
+        app.speed = 1.0
+        f1, t1 = app.frames, time.perf_counter()
+        app.playing = True
+        while app.frames - f1 < realtime_steps:
+            time.sleep(0.005)
+        app.playing = False
+        realtime = (app.frames - f1) / (time.perf_counter() - t1)
         draws = sorted(app.draw_times[-n:])
         return {
             "task": task,
             "steps": n,
             "steps_per_s": n / dt,
-            "session_steps_per_s": alone,
+            "session_steps_per_s": alone, "realtime_steps_per_s": realtime,
             "draw_ms_median": 1e3 * draws[len(draws) // 2],
             "browser": browser,
         }
@@ -120,7 +128,8 @@ def main(argv=None) -> int:
             verdict = "keeps up" if r["steps_per_s"] >= 20 else "SLOWER than real time"
             print(
                 f"{task}: {r['steps_per_s']:.0f} control steps/s ({verdict} with 20; "
-                f"{r['session_steps_per_s']:.0f}/s without the view), scene update {r['draw_ms_median']:.1f} ms "
+                f"{r['session_steps_per_s']:.0f}/s without the view; {r['realtime_steps_per_s']:.1f}/s at speed 1), "
+                f"scene update {r['draw_ms_median']:.1f} ms "
                 f"median, {r['steps']} steps, {'a headless Chromium connected' if r['browser'] else 'no page'}"
             )
     return 0
