@@ -95,6 +95,10 @@ def main(args) -> int:
         f"deltahands view: {app.url} ({app.session.task}, {app.session.hand_name}, {app.session.control}); Ctrl+C "
         "stops"
     )
+    import signal
+
+    # A service manager's SIGTERM stops it as Ctrl+C does: the server closes its port.
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     try:
         while True:
             time.sleep(1.0)
@@ -102,4 +106,5 @@ def main(args) -> int:
         pass
     finally:
         app.close()
+    print("deltahands view: stopped")
     return 0
