@@ -35,6 +35,9 @@ def test_sliders_set_the_envs_actuator_targets_and_the_terms_add_up(task):
     for _ in range(5):
         st = s.step()
         assert sum(st["terms"].values()) == pytest.approx(st["reward"], abs=1e-5)
+        # The remainders are penalties; the cube's terms are all recomputed (none left).
+        rest = {"cube": "other", "cap": "proximity + energy", "cloth": "reach", "cable": "reach"}[task]
+        assert st["terms"].get(rest, 0.0) <= 1e-5
     assert {"seed", "steps", "return", "terms", "info", "is_success"} <= set(st)
     s.close()
 
