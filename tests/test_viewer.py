@@ -42,6 +42,20 @@ def test_sliders_set_the_envs_actuator_targets_and_the_terms_add_up(task):
     s.close()
 
 
+def test_a_slider_takes_over_from_a_policy_where_it_left_the_hand():
+    s = Session("cap", "paper-9", "actuators")
+    s.set_driver("scripted")
+    for _ in range(10):
+        s.step()
+    left = s.actuator_targets()
+    assert s.set_actuator(0, 0.02) and s.driver == "teleop"
+    s.step()
+    a = s.actuator_targets()
+    assert a[0] == pytest.approx(0.02, abs=1e-6)
+    np.testing.assert_allclose(a[1:], left[1:], atol=1e-6)  # the others stay where they were
+    assert not s.set_actuator(1, 0.01)  # already teleoperated
+
+
 def test_delta_mode_moves_the_target_toward_the_command():
     s = Session("cap", "paper-9", "actuators", {"action_mode": "delta"})  # no drop ends it
     start = s.actuator_targets()[0]

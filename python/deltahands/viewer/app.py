@@ -285,7 +285,7 @@ class ViewerApp:
                         f"a{i}", min=0.0, max=float(st * 1e3), step=0.05, initial_value=float(s.cmd_actuators[i] * 1e3)
                     )
                     h.on_update(
-                        self._guard(lambda e, i=i, h=h: e.client is not None and s.set_actuator(i, h.value * 1e-3))
+                        self._guard(lambda e, i=i, h=h: self._moved(e, lambda: s.set_actuator(i, h.value * 1e-3)))
                     )
                     self.g_act.append(h)
             with gui.add_folder("Fingertips (hand frame, mm)", expand_by_default=False):
@@ -302,7 +302,7 @@ class ViewerApp:
                         h.on_update(
                             self._guard(
                                 lambda e, k=k: (
-                                    e.client is not None and s.set_tip(k, [x.value * 1e-3 for x in self.g_tip[k]])
+                                    self._moved(e, lambda: s.set_tip(k, [x.value * 1e-3 for x in self.g_tip[k]]))
                                 )
                             )
                         )
@@ -326,7 +326,7 @@ class ViewerApp:
                         )
                         h.on_update(
                             self._guard(
-                                lambda e, name=name, i=i, h=h: e.client is not None and s.set_latent(name, i, h.value)
+                                lambda e, name=name, i=i, h=h: self._moved(e, lambda: s.set_latent(name, i, h.value))
                             )
                         )
                         hs.append(h)
@@ -343,6 +343,20 @@ class ViewerApp:
                 f"<div style='font-size:0.8em;color:#666'>{hint}</div><img src='x:' style='display:none' "
                 f"onerror='{_KEYS_JS.replace(chr(39), chr(34))}'>"
             )
+
+    def _moved(self, event, apply) -> None:
+        """A teleoperation slider moved in the page (not by the server's own sync)."""
+        if event.client is None:
+            return
+        if self.session.driver != "teleop":
+            # Teleoperation takes over from the policy at the targets it left: the sliders
+            # move there, all but the one the operator holds.
+            value = event.target.value
+            self.session._take_over()
+            self.g_driver.value = "teleop"
+            self._sync_teleop()
+            event.target.value = value
+        apply()
 
     def _sync_teleop(self) -> None:
         """Move the sliders to the session's command (after a reset or a new env)."""

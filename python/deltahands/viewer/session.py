@@ -174,27 +174,43 @@ class Session:
         }
         self.source = "actuators"
 
-    def set_actuator(self, i: int, value_m: float) -> None:
+    def _take_over(self) -> bool:
+        """A slider moved while a policy drives: teleoperation takes over from the targets
+        the driver has (so nothing jumps). Returns whether it did."""
+        if self.driver == "teleop":
+            return False
+        self._command_from_targets()
+        self.driver = "teleop"
+        return True
+
+    def set_actuator(self, i: int, value_m: float) -> bool:
         """Actuator `i`'s target (m, clipped to its stroke); the actuators become the
-        teleoperation input."""
+        teleoperation input. These setters return whether teleoperation took over from a
+        policy."""
         with self.lock:
+            took = self._take_over()
             if not 0 <= i < len(self.cmd_actuators):
                 raise ArgumentError(f"argument `actuator`: expected 0 to {len(self.cmd_actuators) - 1}, got {i}")
             self.cmd_actuators[i] = float(np.clip(value_m, 0.0, self.mapper.stroke[i]))
             self.source = "actuators"
+            return took
 
-    def set_tip(self, k: int, xyz) -> None:
+    def set_tip(self, k: int, xyz) -> bool:
         """Finger `k`'s platform target (hand frame, m); the fingertips become the input."""
         with self.lock:
+            took = self._take_over()
             self.cmd_tips[k] = np.asarray(xyz, float)
             self.source = "fingertips"
+            return took
 
-    def set_latent(self, synergy: str, i: int, value: float) -> None:
+    def set_latent(self, synergy: str, i: int, value: float) -> bool:
         """Latent dimension `i` of a software synergy ([-1, 1]); that synergy becomes the input."""
         with self.lock:
+            took = self._take_over()
             z = self.cmd_latents[synergy]
             z[i] = float(np.clip(value, -1, 1))
             self.source = f"synergy:{synergy}"
+            return took
 
     def set_tracker(self, tracker: Callable | None, synergy=None, frame=None, reference=None) -> None:
         """A tracker: `tracker()` returns operator fingertips X (3k) or None (no hand seen),
