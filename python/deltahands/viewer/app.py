@@ -282,7 +282,7 @@ class ViewerApp:
             with gui.add_folder("Actuators (mm)"):
                 for i, st in enumerate(s.mapper.stroke):
                     h = gui.add_slider(
-                        f"a{i}", min=0.0, max=float(st * 1e3), step=0.05, initial_value=float(s.cmd_actuators[i] * 1e3)
+                        f"a{i}", min=0.0, max=float(st * 1e3), step=0.05, initial_value=round(float(s.cmd_actuators[i] * 1e3), 2)
                     )
                     h.on_update(
                         self._guard(lambda e, i=i, h=h: self._moved(e, lambda: s.set_actuator(i, h.value * 1e-3)))
@@ -297,7 +297,7 @@ class ViewerApp:
                             min=float(math.floor(lo[k, j])),
                             max=float(math.ceil(hi[k, j])),
                             step=0.1,
-                            initial_value=float(np.clip(s.cmd_tips[k, j] * 1e3, lo[k, j], hi[k, j])),
+                            initial_value=round(float(np.clip(s.cmd_tips[k, j] * 1e3, lo[k, j], hi[k, j])), 1),
                         )
                         h.on_update(
                             self._guard(
@@ -321,7 +321,7 @@ class ViewerApp:
                             min=-1.0,
                             max=1.0,
                             step=0.01,
-                            initial_value=float(s.cmd_latents[name][i]),
+                            initial_value=round(float(s.cmd_latents[name][i]), 2),
                             hint=f"-1 = {a:.4g} {unit}, +1 = {b:.4g} {unit}",
                         )
                         h.on_update(
@@ -364,14 +364,15 @@ class ViewerApp:
         if len(self.g_act) != len(s.cmd_actuators) or len(self.g_tip) != s.hand.num_fingers:
             self._build_teleop()
             return
+        # Rounded to the sliders' steps (the session keeps the exact command).
         for h, v in zip(self.g_act, s.cmd_actuators):
-            h.value = float(np.clip(v * 1e3, h.min, h.max))
+            h.value = round(float(np.clip(v * 1e3, h.min, h.max)), 2)
         for row, tip in zip(self.g_tip, s.cmd_tips):
             for h, v in zip(row, tip):
-                h.value = float(np.clip(v * 1e3, h.min, h.max))
+                h.value = round(float(np.clip(v * 1e3, h.min, h.max)), 1)
         for name, hs in self.g_lat.items():
             for h, v in zip(hs, s.cmd_latents[name]):
-                h.value = float(v)
+                h.value = round(float(v), 2)
 
     def _sync_choosers(self) -> None:
         s = self.session
