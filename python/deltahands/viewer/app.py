@@ -104,7 +104,9 @@ def status_markdown(st: dict, fps: float | None = None) -> str:
         lines[-1] += f" · {fps:.1f} steps/s"
     lines += ["", "| reward term | value |", "|---|---:|"]
     lines += [f"| {k} | {v:+.4f} |" for k, v in st["terms"].items()]
-    lines += [f"| **total** | **{st['reward']:+.4f}** |", "", "| info | value |", "|---|---:|"]
+    lines += [f"| **total** | **{st['reward']:+.4f}** |", "", "| task metric | value |", "|---|---:|"]
+    lines += [f"| {k} | {_fmt(v)} |" for k, v in st.get("metrics", {}).items()]
+    lines += ["", "| info | value |", "|---|---:|"]
     lines += [f"| {k} | {_fmt(v)} |" for k, v in st["info"].items() if k != "is_success"]
     if st.get("last_episode"):
         e = st["last_episode"]

@@ -334,11 +334,22 @@ class Session:
                 "terms": dict(self.terms),
                 "info": info,
                 "is_success": bool(info.get("is_success", False)),
+                # The task's evaluation metrics, as `deltahands evaluate` computes them from an
+                # episode's final info, here from this step's.
+                "metrics": self._metrics(info),
                 "recording": None
                 if self.recorder is None
                 else {"episodes": len(self.recorder.episodes), "next_seed": self.recorder.next_seed},
                 "last_episode": self.last_episode,
             }
+
+    def _metrics(self, info: dict) -> dict:
+        if not info:
+            return {}
+        try:
+            return {k: float(v) for k, v in self.entry.metrics([info]).items()}
+        except (KeyError, TypeError, ValueError):  # an info without the task's keys
+            return {}
 
     # -- recording ----------------------------------------------------------------------
 
