@@ -11,7 +11,7 @@ reward terms), `recording` (Minari datasets), `app` (the server, the panels and 
 Examples:
     >>> from deltahands.viewer import Session
     >>> s = Session("cube", "paper-9", "actuators")
-    >>> s.set_actuator(0, 0.015)
+    >>> _ = s.set_actuator(0, 0.015)
     >>> _ = s.step()
     >>> round(float(s.actuator_targets()[0]), 4)
     0.015

@@ -283,9 +283,8 @@ class ViewerApp:
             self.g_source = gui.add_markdown(f"input: **{s.source}**")
             with gui.add_folder("Actuators (mm)"):
                 for i, st in enumerate(s.mapper.stroke):
-                    h = gui.add_slider(
-                        f"a{i}", min=0.0, max=float(st * 1e3), step=0.05, initial_value=round(float(s.cmd_actuators[i] * 1e3), 2)
-                    )
+                    a0 = round(float(s.cmd_actuators[i] * 1e3), 2)
+                    h = gui.add_slider(f"a{i}", min=0.0, max=float(st * 1e3), step=0.05, initial_value=a0)
                     h.on_update(
                         self._guard(lambda e, i=i, h=h: self._moved(e, lambda: s.set_actuator(i, h.value * 1e-3)))
                     )
