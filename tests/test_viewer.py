@@ -224,6 +224,8 @@ def test_the_cli_reports_a_dead_run_and_a_taken_port(capsys):
 
     assert main(["view", "--run", "/nonexistent/run", "--port", "0"]) == 2
     assert "argument `run`" in capsys.readouterr().err
+    assert main(["view", "--task", "cloth", "--wrist", "--port", "0"]) == 2  # the cloth's wrist is not optional
+    assert "wrist" in capsys.readouterr().err
     assert main(["view", "--task", "nope", "--port", "0"]) == 2
     assert "unknown task 'nope'; allowed: cube" in capsys.readouterr().err
     with socket.socket() as sk:
@@ -249,7 +251,8 @@ def test_the_page_shows_the_hand_and_its_sliders_drive_the_env(tmp_path):
     browser = _browser_or_skip()
     from PIL import Image
 
-    app = serve("cube", port=0, paused=True, verbose=False, env_kwargs={"action_mode": "absolute"})
+    absolute = {"action_mode": "absolute"}
+    app = serve("cube", port=0, paused=True, verbose=False, env_kwargs=absolute, datasets=str(tmp_path))
     b = browser.Browser()
     try:
         b.open(app.url)
@@ -296,6 +299,17 @@ def test_the_page_shows_the_hand_and_its_sliders_drive_the_env(tmp_path):
         b.wait(lambda: app.session.keys == "w", 10, "the held key at the server")
         ActionChains(b.driver).key_up("w").perform()
         b.wait(lambda: app.session.keys == "", 10, "the released key at the server")
+
+        # Record, three steps, Stop and save: a dataset under the page's datasets root.
+        b.reveal(b.button("Record")).click()
+        b.wait(lambda: app.session.recorder is not None, 10, "the recording to start")
+        for k in range(3):
+            b.reveal(b.button("Step")).click()
+            b.wait(lambda: app.session.steps == k + 1, 10, "a recorded step")
+        b.reveal(b.button("Stop and save")).click()
+        path = tmp_path / "deltahands" / "teleop-cube-paper-9-actuators-v0"
+        b.wait(lambda: (path / "deltahands.json").is_file(), 20, "the saved dataset")
+        assert app.last_error is None
     finally:
         b.close()
         app.close()

@@ -72,11 +72,15 @@ def main(args) -> int:
             "env, load run directories and write datasets on this machine (docs/viewer.md)"
         )
     env = None
-    if args.action_mode is not None:
+    if args.action_mode is not None or args.wrist:
         from ._trainer import training_env
         from .. import tasks
 
-        env = dict(training_env(tasks.get(args.task).name), action_mode=args.action_mode)
+        env = training_env(tasks.get(args.task).name)
+        if args.action_mode is not None:
+            env["action_mode"] = args.action_mode
+        if args.wrist:
+            env["wrist"] = True
     app = serve(
         args.task,
         args.hand,

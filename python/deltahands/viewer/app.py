@@ -252,7 +252,7 @@ class ViewerApp:
             self.g_status = gui.add_markdown(status_markdown(s.status()))
         self.g_teleop_folder = None
         self._build_teleop()
-        with gui.add_folder("Record", order=5, expand_by_default=False):
+        with gui.add_folder("Record", order=5):
             self.g_out = gui.add_text("datasets root", self.datasets)
             self.g_record = gui.add_button("Record")
             self.g_save = gui.add_button("Stop and save")
