@@ -311,7 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--base", default="fixed", help="fixed (welded at the mount pose, default) or free")
     x.set_defaults(func=_export)
     vw = sub.add_parser(
-        "view", help="a live 3D view in the browser: watch an env or policy, teleoperate, record demos (docs/viewer.md)"
+        "view",
+        help="a live 3D view in the browser: watch an env or policy, teleoperate, record demos (docs/viewer.md)",
     )
     vw.add_argument("--task", default="cube", help=f"the task ({', '.join(task_names)}; default cube)")
     vw.add_argument("--hand", default="paper-9", help="preset name or TOML path (default paper-9)")
