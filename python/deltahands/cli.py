@@ -215,12 +215,6 @@ def _export(args) -> int:
     return 0
 
 
-def _view(args) -> int:
-    from .viewer import main
-
-    return main(args)
-
-
 def build_parser() -> argparse.ArgumentParser:
     from . import tasks
 
@@ -310,29 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--out", required=True, metavar="FILE", help="the file to write")
     x.add_argument("--base", default="fixed", help="fixed (welded at the mount pose, default) or free")
     x.set_defaults(func=_export)
-    vw = sub.add_parser(
-        "view",
-        help="a live 3D view in the browser: watch an env or policy, teleoperate, record demos (docs/viewer.md)",
-    )
-    vw.add_argument("--task", default="cube", help=f"the task ({', '.join(task_names)}; default cube)")
-    vw.add_argument("--hand", default="paper-9", help="preset name or TOML path (default paper-9)")
-    vw.add_argument("--control", default="actuators", help="actuators, fingertips or synergy:<name>")
-    vw.add_argument(
-        "--action-mode",
-        choices=["absolute", "delta"],
-        help="default: the task's training config's (delta), the space recorded demos train in",
-    )
-    vw.add_argument(
-        "--wrist", action="store_true", help="cube and cap: the wrist's action dimensions (cloth and cable have them)"
-    )
-    vw.add_argument("--run", metavar="RUN_DIR", help="play this run's policy (its env arguments replace the above)")
-    vw.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 for any free port)")
-    vw.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)")
-    vw.add_argument("--speed", type=float, default=1.0, help="fraction of real time (default 1: 20 steps per second)")
-    vw.add_argument("--paused", action="store_true", help="start paused")
-    vw.add_argument("--seed", type=int, default=0, help="seed of the first episode")
-    vw.add_argument("--out", default="datasets", help="datasets root of the Record button (default datasets/)")
-    vw.set_defaults(func=_view)
+    from .viewer import add_arguments as _view_arguments
+
+    _view_arguments(sub.add_parser("view", help="a live 3D view in the browser: watch, teleoperate, record demos"))
     return p
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from .session import Session
 
-__all__ = ["Session", "serve", "main"]
+__all__ = ["Session", "serve", "main", "add_arguments"]
 
 
 def serve(
@@ -60,6 +60,32 @@ def serve(
     return ViewerApp(
         session, host=host, port=port, speed=speed, playing=not paused, datasets=datasets, verbose=verbose
     )
+
+
+def add_arguments(parser) -> None:
+    """The ``deltahands view`` options (the command line's parser calls this)."""
+    from .. import tasks
+
+    vw = parser
+    vw.add_argument("--task", default="cube", help=f"the task ({', '.join(tasks.names())}; default cube)")
+    vw.add_argument("--hand", default="paper-9", help="preset name or TOML path (default paper-9)")
+    vw.add_argument("--control", default="actuators", help="actuators, fingertips or synergy:<name>")
+    vw.add_argument(
+        "--action-mode",
+        choices=["absolute", "delta"],
+        help="default: the task's training config's (delta), the space recorded demos train in",
+    )
+    vw.add_argument(
+        "--wrist", action="store_true", help="cube and cap: the wrist's action dimensions (cloth and cable have them)"
+    )
+    vw.add_argument("--run", metavar="RUN_DIR", help="play this run's policy (its env arguments replace the above)")
+    vw.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 for any free port)")
+    vw.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, this machine only)")
+    vw.add_argument("--speed", type=float, default=1.0, help="fraction of real time (default 1: 20 steps per second)")
+    vw.add_argument("--paused", action="store_true", help="start paused")
+    vw.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    vw.add_argument("--out", default="datasets", help="datasets root of the Record button (default datasets/)")
+    vw.set_defaults(func=main)
 
 
 def main(args) -> int:
