@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every test of the project: Rust and Python formatting and lints, the docs site's links,
-# Rust tests, then the Python tests. Needs the package installed (`pip install -e '.[dev,train,docs]'`);
+# Rust tests, then the Python tests. Needs the package installed (`pip install -e '.[dev,train,docs,view]'`);
 # `.ci/run` does both.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -325,6 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_grasp(sub)
     _add_enjoy(sub)
     _add_export(sub)
+    _add_view(sub)
     return p
 
 
@@ -545,6 +546,12 @@ def _add_export(sub) -> None:
     x.add_argument("--out", required=True, metavar="FILE", help="the file to write")
     x.add_argument("--base", default="fixed", help="fixed (welded at the mount pose, default) or free")
     x.set_defaults(func=_export)
+
+
+def _add_view(sub) -> None:
+    from .viewer import add_arguments
+
+    add_arguments(sub.add_parser("view", help="a live 3D view in the browser: watch, teleoperate, record demos"))
 
 
 def main(argv=None) -> int:
