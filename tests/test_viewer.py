@@ -129,11 +129,16 @@ def test_bad_choices_say_what_is_allowed_and_keep_the_env():
 def test_a_dead_run_directory_is_named(tmp_path):
     s = Session("cube")
     (tmp_path / "config.yaml").write_text("env_id: DeltaHands/CubeReposition-v0\nenv: {}\n")
-    with pytest.raises(dh.ArgumentError, match="model.zip"):
+    with pytest.raises(dh.ArgumentError, match="policy.safetensors"):
         s.load_run(str(tmp_path))
+    # A pickled model alone is refused, never unpickled; broken policy files are named.
     (tmp_path / "model.zip").write_bytes(b"not a zip")
     (tmp_path / "vecnormalize.pkl").write_bytes(b"")
-    with pytest.raises(dh.ArgumentError, match="cannot load the policy"):
+    with pytest.raises(dh.ArgumentError, match="convert_run"):
+        s.load_run(str(tmp_path))
+    (tmp_path / "policy.json").write_text("{broken")
+    (tmp_path / "policy.safetensors").write_bytes(b"")
+    with pytest.raises(dh.ArgumentError, match="policy.json"):
         s.load_run(str(tmp_path))
     assert s.step()["steps"] == 1
 
@@ -179,7 +184,7 @@ def test_a_teleop_recording_of_five_cube_episodes_loads_and_replays_bit_identica
             np.testing.assert_array_equal(obs, e.observations[i + 1])
             assert np.float32(r) == np.float32(e.rewards[i])
     # The trainer's reader takes it too (behaviour cloning from human demos).
-    from deltahands import demos
+    from deltahands.training import demos
 
     d = demos.load(out["path"])
     assert d.seeds == [2_000_000 + k for k in range(5)] and d.actions.shape[1] == 9

@@ -21,8 +21,9 @@ import time
 
 
 def untrained_run(task: str, run_dir: str, env: dict | None = None) -> str:
-    """A run directory (model.zip, vecnormalize.pkl, config.yaml) of an untrained PPO with
-    the task's shipped config: for the benchmark and the tests."""
+    """A run directory (the pickle-free policy files, model.zip, vecnormalize.pkl,
+    config.yaml) of an untrained PPO with the task's shipped config: for the benchmark and
+    the tests."""
     import yaml
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
@@ -42,6 +43,9 @@ def untrained_run(task: str, run_dir: str, env: dict | None = None) -> str:
     model = PPO("MlpPolicy", venv, n_steps=8, batch_size=16, policy_kwargs=pk, device="cpu", seed=0)
     model.save(os.path.join(run_dir, "model.zip"))
     venv.save(os.path.join(run_dir, "vecnormalize.pkl"))
+    from ..training.policy_files import save_policy
+
+    save_policy(run_dir, model, venv)
     with open(os.path.join(run_dir, "config.yaml"), "w") as f:
         yaml.safe_dump(cfg, f)
     venv.close()
