@@ -155,7 +155,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_schedule(tmp_path):
     )
     # Half-way: once a checkpoint exists and some evaluations are done.
     deadline = time.time() + 600
-    while not (run / "checkpoint" / "state.pkl").exists() and time.time() < deadline:
+    while not (run / "checkpoint" / "latest.json").exists() and time.time() < deadline:
         time.sleep(0.2)
     time.sleep(1.0)
     p.send_signal(signal.SIGTERM)

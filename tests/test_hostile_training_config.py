@@ -19,10 +19,12 @@ LAUGHS = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
 
 
 def test_a_billion_laughs_is_refused_before_it_expands():
-    with pytest.raises(dh.ConfigError, match="anchors"):
+    with pytest.raises(dh.ConfigError, match="expands to over 100,000 values"):
         parse_yaml(LAUGHS, "laughs")
-    with pytest.raises(dh.ConfigError, match="aliases|anchors"):
+    with pytest.raises(dh.ConfigError, match="invalid YAML"):
         parse_yaml("env_id: x\nenv: *nothing\n", "alias")
+    # A recursive alias is bounded too, and a few shared settings are fine (the smoke suite).
+    assert parse_yaml("a: &a [1, 2]\nb: *a\n", "shared") == {"a": [1, 2], "b": [1, 2]}
 
 
 def test_duplicate_keys_are_an_error():

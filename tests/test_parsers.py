@@ -135,7 +135,7 @@ def test_syntax_and_field_errors_say_where(tmp_path):
     with pytest.raises(dh.ConfigError, match=r"invalid YAML at line \d+, column \d+"):
         load_config(str(p))
     p.write_text(SHIPPED.replace("n_steps: 64", "n_steps: -64"))
-    with pytest.raises(dh.ConfigError, match=r"ppo\.n_steps: expected an integer >= 1, got -64"):
+    with pytest.raises(dh.ConfigError, match=r"ppo\.n_steps: expected an integer in \[1, 100000\], got -64"):
         load_config(str(p))
     p.write_text(SHIPPED.replace("gamma: 0.98", "gama: 0.98"))
     with pytest.raises(dh.ConfigError, match=r"ppo\.gama: unknown key; allowed: .*gamma"):
@@ -151,7 +151,8 @@ def test_syntax_and_field_errors_say_where(tmp_path):
 
     with pytest.raises(
         dh.ConfigError,
-        match=r"suite 'smoke', task 'cube', action space 'paper-12': ppo\.n_steps: expected an integer >= 1, got 0",
+        match=r"suite 'smoke', task 'cube', action space 'paper-12': ppo\.n_steps: expected an integer in "
+        r"\[1, 100000\], got 0",
     ):
         plan(load_suite(str(tmp_path / "s.yaml")), str(tmp_path / "out"))
     for t in ("cube", "cap", "cloth"):  # the shipped configs pass

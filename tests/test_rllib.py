@@ -261,9 +261,11 @@ def test_train_command_on_the_cluster(cluster, tmp_path, capsys):
     from deltahands.training.enjoy import enjoy
     from deltahands.training.runs import evaluate_run
 
-    assert len(enjoy(str(run), episodes=1)) > 10  # the replay reads the RLlib run too
+    assert len(enjoy(str(run), episodes=1, trust_pickles=True)) > 10  # the replay reads the RLlib run too
     # `deltahands evaluate` too: the first episode of each of 4 envs seeded 7 to 10.
-    r = evaluate_run(str(run), episodes=4, seed=7)
+    r = evaluate_run(str(run), episodes=4, seed=7, trust_pickles=True)
+    with pytest.raises(dh.ArgumentError, match="trust-pickles"):
+        evaluate_run(str(run), episodes=1)
     env = gym.make_vec(
         cfg["env_id"], num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **cfg["env"]
     )

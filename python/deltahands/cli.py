@@ -104,6 +104,7 @@ def _train(args) -> int:
                 resume=True,
                 log=print,
                 keep_checkpoint=args.keep_checkpoint,
+                checkpoint_step=args.checkpoint_step,
             )
         except Interrupted as e:
             print(f"deltahands train: {e}")
@@ -180,7 +181,13 @@ def _evaluate(args) -> int:
     from . import tasks
     from .training.runs import evaluate_run
 
-    r = evaluate_run(args.run_dir, episodes=args.episodes, seed=args.seed, deterministic=not args.stochastic)
+    r = evaluate_run(
+        args.run_dir,
+        episodes=args.episodes,
+        seed=args.seed,
+        deterministic=not args.stochastic,
+        trust_pickles=args.trust_pickles,
+    )
     if args.json:
         print(json.dumps(r))
         return 0
@@ -225,7 +232,14 @@ def _datasets(args) -> int:
 def _enjoy(args) -> int:
     from .training.enjoy import enjoy
 
-    enjoy(args.run_dir, episodes=args.episodes, gif=args.gif, mp4=args.mp4, seed=args.seed)
+    enjoy(
+        args.run_dir,
+        episodes=args.episodes,
+        gif=args.gif,
+        mp4=args.mp4,
+        seed=args.seed,
+        trust_pickles=args.trust_pickles,
+    )
     return 0
 
 
@@ -376,6 +390,13 @@ def _add_train(sub, task_names) -> None:
         "--force", action="store_true", help="replace a finished run in the run directory (its files are removed)"
     )
     t.add_argument(
+        "--checkpoint-step",
+        type=int,
+        metavar="STEP",
+        help="with --resume: resume from this step's checkpoint (when the latest is torn, its error names the last "
+        "good one)",
+    )
+    t.add_argument(
         "--keep-checkpoint",
         action="store_true",
         help="keep checkpoint/ after the final model is written (default: removed)",
@@ -426,6 +447,11 @@ def _add_evaluate(sub) -> None:
     )
     v.add_argument("--stochastic", action="store_true", help="sample actions instead of the deterministic policy")
     v.add_argument("--json", action="store_true", help="print one line of JSON")
+    v.add_argument(
+        "--trust-pickles",
+        action="store_true",
+        help="load an RLlib run's checkpoint, which RLlib unpickles (it can run code): only for runs you trust",
+    )
     v.set_defaults(func=_evaluate)
 
 
@@ -535,6 +561,11 @@ def _add_enjoy(sub) -> None:
     e.add_argument("--episodes", type=int, default=3, help="episodes to replay (default 3)")
     e.add_argument("--gif", help="write the frames to this GIF")
     e.add_argument("--mp4", help="write the frames to this MP4 (needs imageio[ffmpeg])")
+    e.add_argument(
+        "--trust-pickles",
+        action="store_true",
+        help="load an RLlib run's checkpoint, which RLlib unpickles (it can run code): only for runs you trust",
+    )
     e.add_argument("--seed", type=int, default=2_000_000, help="seed of the first episode (default 2000000)")
     e.set_defaults(func=_enjoy)
 

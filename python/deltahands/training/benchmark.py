@@ -553,17 +553,17 @@ def _same_config(run: Run) -> bool | None:
     p = os.path.join(run.run_dir, "config.yaml")
     if not os.path.isfile(p):
         return None
-    with open(p) as f:
-        return yaml.safe_load(f) == run.cfg
+    return read_yaml_file(p, "run config") == run.cfg
 
 
 def _resumable(run: Run) -> bool:
     """An unfinished earlier attempt of this very run left a checkpoint to continue from."""
+    from . import checkpoints
+
     path = os.path.join(run.run_dir, "config.yaml")
-    if not os.path.isfile(os.path.join(run.run_dir, "checkpoint", "state.pkl")) or not os.path.isfile(path):
+    if not checkpoints.exists(os.path.join(run.run_dir, "checkpoint")) or not os.path.isfile(path):
         return False
-    with open(path) as f:
-        return yaml.safe_load(f) == run.cfg
+    return read_yaml_file(path, "run config") == run.cfg
 
 
 def train_run(run: Run, suite_name: str = "", callback=None) -> dict:

@@ -13,8 +13,8 @@ A checkpoint is one folder ``RUN_DIR/checkpoint/step-N/``:
 
 It is written into ``checkpoint/.tmp-step-N/`` with every file fsynced, then renamed into
 place (a rename is atomic), then ``checkpoint/latest.json`` names it (written the same
-way), then older checkpoints are removed. A kill at any moment leaves the previous
-checkpoint whole and named. A full disk (or any write error) removes the temporary folder
+way), then all but the two newest checkpoints are removed. A kill at any moment leaves the
+previous checkpoint whole and named. A full disk (or any write error) removes the temporary folder
 and raises :class:`CheckpointError` naming the last complete checkpoint. Reading verifies
 the manifest's hashes and refuses a torn or truncated checkpoint, naming the file and the
 last good step; nothing read is unpickled (safetensors and JSON only).
@@ -96,7 +96,7 @@ def save(ckpt_dir: str, step: int, tensors: dict, arrays: dict, state: dict) -> 
             "policy.safetensors": save_torch(tensors["policy"]),
             "optimizer.safetensors": save_torch(tensors["optimizer"]) if tensors["optimizer"] else save_torch({}),
             "arrays.safetensors": save_numpy({k: np.ascontiguousarray(v) for k, v in arrays.items()}),
-            "state.json": json.dumps(state).encode(),
+            "state.json": json.dumps(state, default=_plain).encode(),
         }
         for fname, data in blobs.items():
             _fsync_write(os.path.join(tmp, fname), data)
@@ -117,45 +117,76 @@ def save(ckpt_dir: str, step: int, tensors: dict, arrays: dict, state: dict) -> 
             f"cannot write the checkpoint at step {step} into {ckpt_dir!r}: {e.strerror or e} (nothing of it is left); "
             f"the last complete checkpoint is {last}"
         ) from None
-    for other in os.listdir(ckpt_dir):  # older checkpoints, and a torn one of an earlier process
-        if other != name and (other.startswith("step-") or other.startswith(".tmp-")):
+    # Keep this one and the one before (the last good step, should this one ever be torn).
+    keep = {name} | ({f"step-{before}"} if before is not None and before != step else set())
+    for other in os.listdir(ckpt_dir):
+        if other not in keep and (other.startswith("step-") or other.startswith(".tmp-")):
             shutil.rmtree(os.path.join(ckpt_dir, other), ignore_errors=True)
     return final
 
 
-def load(ckpt_dir: str) -> tuple[dict, dict, dict, int]:
-    """The latest checkpoint, verified: (policy and optimiser tensors, arrays, state, step)."""
-    from safetensors import SafetensorError
-    from safetensors.numpy import load_file as load_numpy
-    from safetensors.torch import load_file as load_torch
+def _plain(v):
+    """numpy scalars and arrays in the state as JSON numbers and lists."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"{type(v).__name__} is not JSON serialisable")
 
-    step = latest_step(ckpt_dir)
-    if step is None:
-        raise CheckpointError(f"{ckpt_dir!r} holds no checkpoint ({LATEST} is missing or unreadable)")
+
+def steps(ckpt_dir: str) -> list[int]:
+    """The steps of the checkpoint folders present, newest first."""
+    out = []
+    for name in os.listdir(ckpt_dir) if os.path.isdir(ckpt_dir) else ():
+        if name.startswith("step-") and name[5:].isdigit():
+            out.append(int(name[5:]))
+    return sorted(out, reverse=True)
+
+
+def verify(ckpt_dir: str, step: int) -> str | None:
+    """None when the checkpoint of `step` is complete, else what is wrong with it."""
     folder = os.path.join(ckpt_dir, f"step-{step}")
-
-    def bad(what):
-        return CheckpointError(
-            f"the checkpoint at step {step} is torn or truncated: {what}; the last good checkpoint: none that "
-            f"is complete (this run cannot be resumed; start it again with --force)"
-        )
-
     try:
         with open(os.path.join(folder, "manifest.json")) as f:
             manifest = json.load(f)
     except (OSError, ValueError):
-        raise bad(f"{os.path.join(folder, 'manifest.json')} is missing or not JSON") from None
+        return f"{os.path.join(folder, 'manifest.json')} is missing or not JSON"
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT or manifest.get("step") != step:
-        raise bad(f"{os.path.join(folder, 'manifest.json')} is not a {FORMAT} manifest of step {step}")
+        return f"{os.path.join(folder, 'manifest.json')} is not a {FORMAT} manifest of step {step}"
     files = manifest.get("files")
     if not isinstance(files, dict) or set(files) != set(FILES):
-        raise bad(f"the manifest lists {sorted(files) if isinstance(files, dict) else files}, not {list(FILES)}")
+        return f"the manifest lists {sorted(files) if isinstance(files, dict) else files}, not {list(FILES)}"
     for fname, digest in files.items():
         path = os.path.join(folder, fname)
         if not os.path.isfile(path) or os.path.getsize(path) > MAX_FILE_BYTES:
-            raise bad(f"{path} is missing or over {MAX_FILE_BYTES >> 30} GB")
+            return f"{path} is missing or over {MAX_FILE_BYTES >> 30} GB"
         if _sha256(path) != digest:
-            raise bad(f"{path} does not match its SHA-256 in the manifest")
+            return f"{path} does not match its SHA-256 in the manifest (torn or truncated)"
+    return None
+
+
+def load(ckpt_dir: str, step: int | None = None) -> tuple[dict, dict, dict, int]:
+    """A checkpoint, verified (the latest unless `step` says which): (policy and optimiser
+    tensors, arrays, state, step). A torn or truncated one is refused, naming the file and
+    the last good step."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file as load_numpy
+    from safetensors.torch import load_file as load_torch
+
+    if step is None:
+        step = latest_step(ckpt_dir)
+        if step is None:
+            raise CheckpointError(f"{ckpt_dir!r} holds no checkpoint ({LATEST} is missing or unreadable)")
+    problem = verify(ckpt_dir, step)
+    if problem is not None:
+        good = next((s for s in steps(ckpt_dir) if s != step and verify(ckpt_dir, s) is None), None)
+        hint = (
+            f"the last good checkpoint is step {good}: resume from it with --checkpoint-step {good}"
+            if good is not None
+            else "there is no other complete checkpoint: start the run again with --force"
+        )
+        raise CheckpointError(f"the checkpoint at step {step} is torn or truncated: {problem}; {hint}")
+    folder = os.path.join(ckpt_dir, f"step-{step}")
     try:
         tensors = {
             "policy": load_torch(os.path.join(folder, "policy.safetensors")),
@@ -165,7 +196,7 @@ def load(ckpt_dir: str) -> tuple[dict, dict, dict, int]:
         with open(os.path.join(folder, "state.json")) as f:
             state = json.load(f)
     except (SafetensorError, OSError, ValueError) as e:
-        raise bad(f"a file does not parse ({type(e).__name__})") from None
+        raise CheckpointError(f"the checkpoint at step {step}: a file does not parse ({type(e).__name__})") from None
     return tensors, arrays, state, step
 
 

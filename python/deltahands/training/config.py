@@ -76,27 +76,22 @@ def setting(cfg: dict, key: str):
 MAX_YAML_BYTES = 1 << 20
 
 
-class _StrictLoader(yaml.SafeLoader):
-    """PyYAML's safe loader (no tags that build objects) that also refuses anchors and
-    aliases, which can expand a small file into an exponentially large object ("billion
-    laughs"), and a mapping with a key given twice, which YAML would silently resolve to the
-    last value."""
+#: The most values a config may hold once its aliases are expanded (a training config has a
+#: few hundred): a small file of nested aliases ("billion laughs") expands exponentially.
+MAX_YAML_VALUES = 100_000
 
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            raise yaml.constructor.ConstructorError(
-                None, None, "YAML aliases (*name) are not allowed in a config", self.peek_event().start_mark
-            )
-        event = self.peek_event()
-        if getattr(event, "anchor", None) is not None:
-            raise yaml.constructor.ConstructorError(
-                None, None, "YAML anchors (&name) are not allowed in a config", event.start_mark
-            )
-        return super().compose_node(parent, index)
+
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader (no tags that build objects) that also refuses a mapping with a
+    key given twice, which YAML would silently resolve to the last value. Anchors and
+    aliases stay allowed (the smoke suite shares its PPO settings so), but `parse_yaml`
+    bounds what they expand to."""
 
     def construct_mapping(self, node, deep=False):
         seen = set()
         for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":  # `<<: *shared`, merged by YAML itself
+                continue
             key = self.construct_object(key_node, deep=deep)
             if isinstance(key, (str, int, float, bool)) and key in seen:
                 raise yaml.constructor.ConstructorError(
@@ -107,15 +102,15 @@ class _StrictLoader(yaml.SafeLoader):
 
 
 def parse_yaml(text: str, where: str):
-    """YAML text as Python objects, strictly (`_StrictLoader`: no object tags, anchors,
-    aliases or duplicate keys; at most `MAX_YAML_BYTES`); any problem is a ConfigError with
-    its line and column."""
+    """YAML text as Python objects, strictly (`_StrictLoader`: no object tags, no duplicate
+    keys; at most `MAX_YAML_BYTES`, and at most `MAX_YAML_VALUES` once aliases are expanded);
+    any problem is a ConfigError with its line and column."""
     if not isinstance(text, str):
         raise ConfigError(f"{where}: expected YAML text, got {type(text).__name__}")
     if len(text.encode("utf-8", "replace")) > MAX_YAML_BYTES:
         raise ConfigError(f"{where}: the YAML is over {MAX_YAML_BYTES >> 10} kB; a training config is a few kB")
     try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+        out = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
@@ -124,6 +119,34 @@ def parse_yaml(text: str, where: str):
         raise ConfigError(f"{where}: invalid YAML: {e}") from None
     except RecursionError:
         raise ConfigError(f"{where}: the YAML nests too deeply") from None
+    if _expanded_size(out) > MAX_YAML_VALUES:
+        raise ConfigError(
+            f"{where}: the YAML expands to over {MAX_YAML_VALUES:,} values (nested anchors and aliases); "
+            "a config has a few hundred"
+        )
+    return out
+
+
+def _expanded_size(obj) -> int:
+    """How many values `obj` holds when every shared (aliased) part is counted each time it
+    is used, in time proportional to its distinct parts."""
+    memo: dict[int, int] = {}
+
+    def size(o) -> int:
+        if not isinstance(o, (dict, list)):
+            return 1
+        k = id(o)
+        if k not in memo:
+            memo[k] = 0  # a cycle (a recursive alias) counts once
+            items = list(o.keys()) + list(o.values()) if isinstance(o, dict) else o
+            memo[k] = 1 + sum(size(x) for x in items)
+            memo[k] = min(memo[k], MAX_YAML_VALUES + 1)
+        return memo[k]
+
+    try:
+        return size(obj)
+    except RecursionError:
+        return MAX_YAML_VALUES + 1
 
 
 def read_yaml_file(path: str, what: str = "config"):

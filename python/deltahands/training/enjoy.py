@@ -13,10 +13,11 @@ def enjoy(
     mp4: str | None = None,
     seed: int = 2_000_000,
     fps: int = 20,
+    trust_pickles: bool = False,
 ):
     from .runs import load_actor
 
-    cfg, policy = load_actor(run_dir)
+    cfg, policy = load_actor(run_dir, trust_pickles=trust_pickles)
     act = lambda o: policy(o[None])[0]  # noqa: E731
     env = gym.make(cfg["env_id"], render_mode="rgb_array", **cfg.get("env", {}))
     frames, wins = [], 0

@@ -47,13 +47,15 @@ def read_config(run_dir: str) -> dict:
     return cfg
 
 
-def load_actor(run_dir: str, deterministic: bool = True):
+def load_actor(run_dir: str, deterministic: bool = True, trust_pickles: bool = False):
     """The config and the policy ``act(obs (n, d)) -> actions (n, k)`` of a finished run of
     either backend, loading no pickle: the SB3 backend's `policy.safetensors` and
     `policy.json` (`deltahands.training.policy_files`), or, when ``summary.json`` says
     ``backend: rllib``, the RLlib checkpoint (`deltahands.training.rllib.load_policy`). A run
     with only SB3's pickled `model.zip` is refused (loading a pickle runs code from the
-    file); `python -m deltahands.tools.convert_run RUN_DIR` converts a run you trust."""
+    file); `python -m deltahands.tools.convert_run RUN_DIR` converts a run you trust. An
+    RLlib run's checkpoint holds pickles too: it is loaded only with `trust_pickles`
+    (`--trust-pickles`), for runs you made or trust."""
     from . import policy_files
 
     summary = os.path.join(run_dir, "summary.json")
@@ -61,6 +63,11 @@ def load_actor(run_dir: str, deterministic: bool = True):
         with open(summary) as f:
             backend = json.load(f).get("backend", "sb3")
         if backend == "rllib":
+            if not trust_pickles:
+                raise ArgumentError(
+                    f"argument `run_dir`: {run_dir!r} is an RLlib run, whose checkpoint RLlib loads by unpickling "
+                    "(it can run code); for a run you made or trust, pass --trust-pickles (trust_pickles=True)"
+                )
             from .rllib import load_policy
 
             cfg, policy = load_policy(run_dir)
@@ -79,7 +86,13 @@ def load_actor(run_dir: str, deterministic: bool = True):
     )
 
 
-def evaluate_run(run_dir: str, episodes: int = 100, seed: int = HELD_OUT_SEED, deterministic: bool = True) -> dict:
+def evaluate_run(
+    run_dir: str,
+    episodes: int = 100,
+    seed: int = HELD_OUT_SEED,
+    deterministic: bool = True,
+    trust_pickles: bool = False,
+) -> dict:
     """Run a trained run's policy (its model, normalisation statistics and config) for one
     episode on each of the seeds `seed`, `seed + 1`, ... (`deltahands.training.evaluation`,
     in batches of at most the config's `num_envs` envs) and return the success rate, the
@@ -88,7 +101,7 @@ def evaluate_run(run_dir: str, episodes: int = 100, seed: int = HELD_OUT_SEED, d
     pinch rate)."""
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ArgumentError(f"argument `episodes`: expected an integer >= 1, got {episodes!r}")
-    cfg, act = load_actor(run_dir, deterministic)
+    cfg, act = load_actor(run_dir, deterministic, trust_pickles)
     r = evaluate_config(act, cfg, int(episodes), int(seed), batch=int(cfg.get("num_envs", 64)))
     return {
         "run_dir": os.path.abspath(run_dir),

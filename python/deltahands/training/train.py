@@ -21,8 +21,8 @@ import yaml
 
 from .. import tasks
 from ..errors import ArgumentError, ConfigError
+from . import checkpoints, policy_files
 from . import config as train_config
-from . import policy_files
 from .artifacts import plot_curve, write_summary
 from .evaluation import evaluate_config, model_actor
 
@@ -104,9 +104,10 @@ class _Run:
     """What the steps of one training run share: its config, directories, envs, aids,
     model and learning curve."""
 
-    def __init__(self, cfg: dict, run_dir: str, resume: bool, log):
+    def __init__(self, cfg: dict, run_dir: str, resume: bool, log, checkpoint_step: int | None = None):
         from . import aids
 
+        self.checkpoint_step = checkpoint_step
         self.cfg, self.run_dir, self.resume = cfg, run_dir, resume
         self.say = log or (lambda m: None)
         self.ckpt_dir = os.path.join(run_dir, "checkpoint")
@@ -152,14 +153,19 @@ def _start_run_dir(run: _Run, force: bool) -> None:
 
     d = run.run_dir
     finished = os.path.isfile(os.path.join(d, "summary.json"))
-    unfinished = os.path.isfile(os.path.join(run.ckpt_dir, "state.pkl"))
+    unfinished = checkpoints.exists(run.ckpt_dir)
+    if os.path.isfile(os.path.join(run.ckpt_dir, "state.pkl")) and run.resume:
+        raise ArgumentError(
+            f"argument `resume`: {d!r} has a checkpoint of the old pickled format (checkpoint/state.pkl), which is "
+            "not loaded (unpickling can run code); start the run again with --force"
+        )
     if run.resume:
         if finished:
             raise ArgumentError(
                 f"argument `resume`: {d!r} is a finished run (summary.json); there is nothing to resume"
             )
         if not unfinished:
-            raise ArgumentError(f"argument `resume`: {d!r} has no checkpoint to resume (checkpoint/state.pkl)")
+            raise ArgumentError(f"argument `resume`: {d!r} has no checkpoint to resume (checkpoint/latest.json)")
     elif (finished or unfinished) and not force:
         what = "a finished run (summary.json)" if finished else "an unfinished run (checkpoint/)"
         hint = "" if finished else f"; continue it with `deltahands train --resume {d}`"
@@ -218,28 +224,72 @@ def _training_envs(run: _Run, progress_bar: bool) -> None:
 
 
 def _restore_checkpoint(run: _Run) -> None:
-    """The model, normalisation, env states, generators and curve of the checkpoint."""
-    import pickle
-
+    """The model, optimiser, normalisation, env states, generators and curve of the latest
+    checkpoint (`deltahands.training.checkpoints`: verified, and nothing unpickled)."""
     import torch
     from stable_baselines3 import PPO
 
-    with open(os.path.join(run.ckpt_dir, "state.pkl"), "rb") as f:
-        ck = run.ck = pickle.load(f)
-    model = run.model = PPO.load(os.path.join(run.ckpt_dir, "model.zip"), env=run.venv, device="cpu")
-    model.num_timesteps = ck["num_timesteps"]
-    for i, st in enumerate(ck["env_states"]):
-        run.native.set_state(i, st)
+    tensors, arrays, st, step = checkpoints.load(run.ckpt_dir, run.checkpoint_step)
+    model = run.model = PPO("MlpPolicy", run.venv, seed=run.seed, device="cpu", **train_config.sb3_ppo_kwargs(run.cfg))
+    try:
+        model.policy.load_state_dict(tensors["policy"])
+        model.policy.optimizer.load_state_dict(checkpoints.optimizer_from_files(tensors["optimizer"], st["optimizer"]))
+    except (RuntimeError, KeyError, ValueError) as e:
+        raise checkpoints.CheckpointError(
+            f"the checkpoint at step {step} does not fit this run's config (its network or optimiser differs: {e})"
+        ) from None
+    model.num_timesteps, model._n_updates = int(st["num_timesteps"]), int(st["n_updates"])
+    for i in range(run.native.num_envs):
+        run.native.set_state(i, arrays[f"env_state_{i}"].tobytes())
     venv = run.venv
-    venv.obs_rms, venv.ret_rms, venv.returns = ck["obs_rms"], ck["ret_rms"], ck["returns"]
-    model._last_obs, model._last_episode_starts = ck["last_obs"], ck["last_episode_starts"]
-    venv.old_obs = ck["old_obs"]
-    torch.set_rng_state(ck["torch_rng"])
-    np.random.set_state(ck["numpy_rng"])
+    venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = arrays["obs_mean"], arrays["obs_var"], st["obs_count"]
+    venv.ret_rms.mean, venv.ret_rms.var, venv.ret_rms.count = arrays["ret_mean"], arrays["ret_var"], st["ret_count"]
+    venv.returns, venv.old_obs = arrays["returns"], arrays["old_obs"]
+    model._last_obs, model._last_episode_starts = arrays["last_obs"], arrays["last_episode_starts"]
+    torch.set_rng_state(torch.from_numpy(arrays["torch_rng"].copy()))
+    np.random.set_state(checkpoints.numpy_rng_from_files(arrays["numpy_rng"], st["numpy_rng"]))
     if run.starts is not None:
-        run.starts.rng.bit_generator.state, run.starts.t, run.starts.started = ck["starts"]
-    run.curve, run.aid_report, run.wall0 = ck["curve"], ck["aids"], ck["wall_time"]
+        run.starts.rng.bit_generator.state = st["starts"]["rng"]
+        run.starts.t, run.starts.started = st["starts"]["t"], st["starts"]["started"]
+    run.ck = st
+    run.curve, run.aid_report, run.wall0 = st["curve"], st["aids"], st["wall_time"]
     run.say(f"resuming {run.run_dir} at {model.num_timesteps} env steps")
+
+
+def _checkpoint_files(run: _Run, model, snap: dict) -> tuple[dict, dict, dict]:
+    """A snapshot (`_snapshot`) as the checkpoint's tensors, arrays and JSON."""
+    opt_tensors, opt_meta = checkpoints.optimizer_to_files(model.policy.optimizer)
+    rng_keys, rng_meta = checkpoints.numpy_rng_to_files(snap["numpy_rng"])
+    arrays = {
+        "obs_mean": snap["obs_rms"].mean,
+        "obs_var": snap["obs_rms"].var,
+        "ret_mean": np.asarray(snap["ret_rms"].mean, np.float64),
+        "ret_var": np.asarray(snap["ret_rms"].var, np.float64),
+        "returns": snap["returns"],
+        "old_obs": snap["old_obs"],
+        "last_obs": snap["last_obs"],
+        "last_episode_starts": snap["last_episode_starts"],
+        "torch_rng": snap["torch_rng"].numpy(),
+        "numpy_rng": rng_keys,
+    }
+    for i, b in enumerate(snap["env_states"]):
+        arrays[f"env_state_{i}"] = np.frombuffer(b, np.uint8)
+    st = {k: snap[k] for k in ("num_timesteps", "curve", "eval_next", "ckpt_next", "aids", "wall_time")}
+    st.update(
+        n_updates=int(model._n_updates),
+        obs_count=float(snap["obs_rms"].count),
+        ret_count=float(snap["ret_rms"].count),
+        numpy_rng=rng_meta,
+        optimizer=opt_meta,
+        starts=None
+        if snap["starts"] is None
+        else {"rng": snap["starts"][0], "t": snap["starts"][1], "started": snap["starts"][2]},
+    )
+    tensors = {
+        "policy": {k: v.detach().cpu().contiguous() for k, v in model.policy.state_dict().items()},
+        "optimizer": opt_tensors,
+    }
+    return tensors, arrays, st
 
 
 def _new_model(run: _Run, verbose: int) -> None:
@@ -284,6 +334,7 @@ def _callbacks(run: _Run, callback, stop: dict):
     from . import aids
 
     ev, every_ckpt = run.ev, int(train_config.setting(run.cfg, "checkpoint.every_timesteps"))
+    every_s = float(train_config.setting(run.cfg, "checkpoint.every_seconds"))
 
     class Evaluate(BaseCallback):
         def __init__(self, next_at):
@@ -309,22 +360,22 @@ def _callbacks(run: _Run, callback, stop: dict):
             super().__init__()
             self.next = next_at
             self.snap = None
+            self.saved_at = time.time()
 
         def _on_rollout_start(self):
             self.snap = _snapshot(run, self.model, evaluator.next, self.next)
-            if self.model.num_timesteps >= self.next and self.model.num_timesteps > 0:
+            by_steps = self.model.num_timesteps >= self.next and self.model.num_timesteps > 0
+            by_time = time.time() - self.saved_at >= every_s and self.model.num_timesteps > 0
+            if by_steps:
                 self.next += every_ckpt
                 self.snap["ckpt_next"] = self.next
+            if by_steps or by_time:
                 self.save()
 
         def save(self):
-            import pickle
-
-            os.makedirs(run.ckpt_dir, exist_ok=True)
-            self.model.save(os.path.join(run.ckpt_dir, "model.zip"))
-            with open(os.path.join(run.ckpt_dir, "state.tmp"), "wb") as f:
-                pickle.dump(self.snap, f)
-            os.replace(os.path.join(run.ckpt_dir, "state.tmp"), os.path.join(run.ckpt_dir, "state.pkl"))
+            tensors, arrays, st = _checkpoint_files(run, self.model, self.snap)
+            checkpoints.save(run.ckpt_dir, self.snap["num_timesteps"], tensors, arrays, st)
+            self.saved_at = time.time()
 
         def _on_step(self):
             return stop["signal"] is None
@@ -444,6 +495,7 @@ def train(
     log=None,
     force: bool = False,
     keep_checkpoint: bool = False,
+    checkpoint_step: int | None = None,
 ) -> dict:
     """Train PPO as `cfg` says into `run_dir` and return the summary. `callback`: an extra
     SB3 callback (or list of them) run after the evaluation callback (the benchmark's
@@ -457,14 +509,15 @@ def train(
     it continues from the checkpoint: the evaluations and the final step count are those of
     an uninterrupted run. A finished run in `run_dir` is refused unless `force` (which
     removes its files first); the checkpoint is removed once the final model is written,
-    unless `keep_checkpoint`. The env is built once before anything is written, so a bad
-    hand or env argument leaves no folder behind."""
+    unless `keep_checkpoint`; `checkpoint_step` resumes from an older checkpoint than the
+    latest (when the latest is torn, its error names the last good one). The env is built
+    once before anything is written, so a bad hand or env argument leaves no folder behind."""
     import torch
     from stable_baselines3.common.logger import configure
 
     train_config.check(cfg)
     torch.set_num_threads(1)
-    run = _Run(cfg, run_dir, resume, log)
+    run = _Run(cfg, run_dir, resume, log, checkpoint_step)
     _make_env(cfg, run.seed, 1).close()  # a bad hand or env argument raises here, before any file
     _start_run_dir(run, force)
     _training_envs(run, progress_bar)
