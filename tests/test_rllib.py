@@ -277,7 +277,10 @@ def test_train_command_on_the_cluster(cluster, tmp_path, capsys):
             finals[i], alive[i] = {k: info["final_info"][k][i].item() for k in env.info_keys}, False
     assert (r["episodes"], r["success_rate"]) == (4, np.mean([f["is_success"] for f in finals]))
     assert r["metrics"] == pytest.approx(dh.tasks.get(cfg["env_id"]).metrics(finals), rel=1e-9)
-    assert main(["evaluate", str(run), "--episodes", "4", "--seed", "7", "--stochastic", "--json"]) == 0
+    assert main(["evaluate", str(run), "--episodes", "4", "--seed", "7", "--stochastic", "--json"]) == 2  # no trust
+    assert (
+        main(["evaluate", str(run), "--episodes", "4", "--seed", "7", "--stochastic", "--json", "--trust-pickles"]) == 0
+    )
     out = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert (out["episodes"], out["deterministic"]) == (4, False) and out["metrics"] != r["metrics"]
 
@@ -325,14 +328,18 @@ def test_env_class_with_positional_env_config(cluster):
 
 
 def test_same_step_vector_env_would_lose_a_step_per_episode(cluster):
-    """Why the creator sets NEXT_STEP: the same vector env in its default same-step mode
-    (Gymnasium's "module:id" form, RLlib's vector entry point) gives 19-step episodes, so the
-    length check above does catch the failure."""
+    """Why the creator sets NEXT_STEP: the same vector env in same-step mode (Gymnasium's
+    "module:id" form, RLlib's vector entry point, the mode asked for) gives 19-step episodes,
+    so the length check above does catch the failure. (Next-step is also the env's own
+    default since 2026-12-24.)"""
     from ray.rllib.algorithms.ppo import PPOConfig
 
     config = (
         PPOConfig()
-        .environment("deltahands:DeltaHands/CapTwist-v0", env_config={"max_episode_steps": 20, "num_threads": 1})
+        .environment(
+            "deltahands:DeltaHands/CapTwist-v0",
+            env_config={"max_episode_steps": 20, "num_threads": 1, "autoreset_mode": "same_step"},
+        )
         .env_runners(num_env_runners=0, num_envs_per_env_runner=4, gym_env_vectorize_mode="vector_entry_point")
         .training(train_batch_size_per_learner=160, minibatch_size=80, num_epochs=1)
         .rl_module(model_config={"fcnet_hiddens": [32]})
