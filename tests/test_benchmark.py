@@ -270,7 +270,8 @@ def test_paper_suite_plan_and_skips(tmp_path):
         ]
     assert len(suite["seeds"]) >= 3
     p = plan(suite, str(tmp_path), tasks=["cube", "cap"])
-    assert len(p.runs) == 2 * 4 * 3 and not p.skipped
+    assert len(p.runs) == 2 * 4 * 5 and not p.skipped  # 5 seeds for the cube and the cap, 3 for the others
+    assert len(plan(suite, str(tmp_path)).runs) == 2 * 4 * 5 + 2 * 4 * 3
     assert [r.seed for r in p.runs[:8]] == [0] * 8  # every cell's seed 0 first
     for r in p.runs:  # the shipped config, only the budget, eval frequency, action space and seed set
         assert (
