@@ -1,5 +1,5 @@
-"""Fuzzing the Python config readers: the training config (`deltahands.train.load_config`,
-`--set` overrides) and the benchmark suites (`deltahands.benchmark.load_suite`). On arbitrary
+"""Fuzzing the Python config readers: the training config (`deltahands.training.train.load_config`,
+`--set` overrides) and the benchmark suites (`deltahands.training.benchmark.load_suite`). On arbitrary
 text, mutated shipped files and random overrides they return a config or raise
 `ConfigError`, nothing else; a YAML syntax error names its line and column, and a bad value
 names its dotted field. (The Rust parsers have their own: crates/deltahands-core/tests/

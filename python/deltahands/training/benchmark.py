@@ -4,7 +4,7 @@ A suite (``training/suites/paper.yaml``, ``training/suites/smoke.yaml``) lists t
 with its shipped training config (the one ``deltahands train --task NAME`` uses), a step
 budget, config overrides shared by all its runs (evaluation frequency; the smoke suite also
 shrinks PPO) and its action spaces (``hand`` and ``control`` env arguments); seeds apply to
-every cell. Every run trains with :func:`deltahands.train.train` (``torch.set_num_threads(1)``,
+every cell. Every run trains with :func:`deltahands.training.train.train` (``torch.set_num_threads(1)``,
 runs one after another in this process) into its own folder ``OUT/runs/TASK/SPACE/sSEED``:
 ``config.yaml``, ``meta.json`` (seed, git commit, package versions, machine), ``eval.csv``
 (the learning curve), ``progress.csv``, ``model.zip``, ``vecnormalize.pkl`` and, last,

@@ -13,7 +13,7 @@ The sections (``deltahands/configs/*.yaml`` are complete examples):
   the common ones are range-checked;
 - ``eval``: ``every_timesteps``, ``episodes_during``, ``episodes_final`` (>= 1), ``seed``;
 - ``checkpoint``: ``every_timesteps`` (>= 1, default 200000);
-- ``aids``: the training aids (``deltahands.aids.DEFAULTS`` lists their keys);
+- ``aids``: the training aids (``deltahands.training.aids.DEFAULTS`` lists their keys);
 - ``rllib``: extra RLlib ``PPOConfig`` sections (``deltahands.training.rllib``).
 """
 
