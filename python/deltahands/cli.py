@@ -215,6 +215,12 @@ def _export(args) -> int:
     return 0
 
 
+def _design(args) -> int:
+    from .design.cli import main as design_main
+
+    return design_main(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import tasks
 
@@ -304,6 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--out", required=True, metavar="FILE", help="the file to write")
     x.add_argument("--base", default="fixed", help="fixed (welded at the mount pose, default) or free")
     x.set_defaults(func=_export)
+    from .design.cli import add_parser as add_design_parser
+
+    add_design_parser(sub).set_defaults(func=_design)
     return p
 
 
