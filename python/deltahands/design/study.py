@@ -20,6 +20,7 @@ import re
 import socket
 import sys
 import time
+import zlib
 
 import numpy as np
 
@@ -57,20 +58,51 @@ def open_storage(url: str):
     if "://" in url:
         # Heartbeats let any worker mark the trials of a dead worker (another machine's too)
         # as failed; 60 s is far above a trial's length.
-        return optuna.storages.RDBStorage(url, heartbeat_interval=60, grace_period=180)
+        try:
+            return _rdb_storage(url)
+        except ImportError as e:  # SQLAlchemy's driver for the URL's dialect is missing
+            raise MissingExtraError(
+                f"--storage {redact(url)}: {e}; install the database driver, e.g. psycopg2-binary "
+                "with postgresql+psycopg2://... or psycopg[binary] with postgresql+psycopg://..."
+            ) from None
+        except Exception as e:  # noqa: BLE001 -- a server that refuses, a bad URL: name the option
+            raise ConfigError(f"--storage {redact(url)}: cannot open the storage: {str(e).splitlines()[0]}") from None
     from optuna.storages.journal import JournalFileBackend
 
     os.makedirs(os.path.dirname(os.path.abspath(url)), exist_ok=True)
     return optuna.storages.JournalStorage(JournalFileBackend(url))
 
 
-def make_sampler(space: Space, seed: int, worker: int, start: int):
+def _rdb_storage(url: str, attempts: int = 5):
+    """Optuna's RDB storage; commands started together on a fresh database race to create
+    its tables (one gets a unique-constraint error), so the loser retries."""
+    import warnings
+
+    import optuna
+
+    for i in range(attempts):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeat_interval
+                return optuna.storages.RDBStorage(url, heartbeat_interval=60, grace_period=180)
+        except ImportError:
+            raise
+        except Exception:  # noqa: BLE001
+            if i == attempts - 1:
+                raise
+            time.sleep(1.0 + i)
+
+
+def make_sampler(space: Space, seed: int, worker: int, start: int, shared: bool = False):
     """The space's sampler, seeded by the study seed, the worker and the trials already
     finished: a fresh sequential study is reproducible, and neither a second worker nor a
-    resumed run replays the first run's draws."""
+    resumed run replays the first run's draws. A ``shared`` study (a database URL, or
+    trials running elsewhere) also mixes in this host and pid: commands on two machines
+    are both worker 0 and would otherwise draw the same designs."""
     optuna = _optuna()
     s = space.sampler
-    seq = int(np.random.SeedSequence([seed, worker, start]).generate_state(1)[0])
+    salt = [zlib.crc32(socket.gethostname().encode()), os.getpid()] if shared else []
+    seq = int(np.random.SeedSequence([seed, worker, start, *salt]).generate_state(1)[0])
     if s["name"] == "tpe":
         return optuna.samplers.TPESampler(seed=seq, n_startup_trials=s.get("n_startup_trials") or 10, multivariate=True)
     return optuna.samplers.NSGAIISampler(seed=seq, population_size=s.get("population_size") or 50)
@@ -219,7 +251,8 @@ def _optimize(space_yaml: str, url: str, name: str, trials: int, samples: int, s
     space = load_space(space_yaml)
     study = open_study(space, url, name, samples, seed, create=False)
     start = finished(study)
-    study.sampler = make_sampler(space, seed, worker, start)
+    running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+    study.sampler = make_sampler(space, seed, worker, start, shared="://" in url or bool(running))
     log = (lambda s: print(f"[worker {worker}] {s}", file=sys.stderr, flush=True)) if log_to_stderr else None
     done = optuna.study.MaxTrialsCallback(trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED))
     if trials > start:
