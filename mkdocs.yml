@@ -55,6 +55,7 @@ nav:
       - Benchmarking action spaces: benchmarking.md
       - Using other libraries: other-libraries.md
   - Grasp evaluation: grasp.md
+  - Hand design optimisation: design.md
   - Reliability: reliability.md
   - Export to other simulators: export.md
   - Performance: performance.md
