@@ -11,10 +11,9 @@ import subprocess
 import sys
 import time
 
+import deltahands as dh
 import numpy as np
 import pytest
-
-import deltahands as dh
 from deltahands import characterize
 from deltahands.cli import main as cli_main
 from deltahands.design import objectives as obj
@@ -37,12 +36,24 @@ SAMPLES = 4
 
 
 def paper_params(coupling: str) -> dict:
-    p = {"fingers": 4, "finger_spacing": 1.0, "first_angle_deg": 45, "palm_radius_mm": 35, "stroke_mm": 20, "coupling": coupling,
-         "base_radius_mm": 20, "ee_radius_mm": 6, "link_length_mm": 45, "shared_actuators": 4}
+    p = {
+        "fingers": 4,
+        "finger_spacing": 1.0,
+        "first_angle_deg": 45,
+        "palm_radius_mm": 35,
+        "stroke_mm": 20,
+        "coupling": coupling,
+        "base_radius_mm": 20,
+        "ee_radius_mm": 6,
+        "link_length_mm": 45,
+        "shared_actuators": 4,
+    }
     return p
 
 
-@pytest.mark.parametrize("name, coupling", [("paper-12", "independent"), ("paper-9", "inner"), ("paper-5", "inner_outer")])
+@pytest.mark.parametrize(
+    "name, coupling", [("paper-12", "independent"), ("paper-9", "inner"), ("paper-5", "inner_outer")]
+)
 def test_the_paper_hands_are_points_of_the_default_space(name, coupling):
     space = load_space()
     spec = dh.HandSpec.from_toml(space.toml(paper_params(coupling), name))
@@ -57,7 +68,7 @@ def test_every_design_has_the_same_parameters():
     assert {f"f{k}.leg{i}" for k in range(MAX_FINGERS) for i in range(3)} <= set(names)
     for seed in range(3):
         trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=seed)).ask()
-        assert set(n for n in space.suggest(trial) if n in names) == set(names)
+        assert {n for n in space.suggest(trial) if n in names} == set(names)
 
 
 def test_free_incidences_are_always_valid():
@@ -122,8 +133,12 @@ def _design(args, capsys=None):
 
 
 def _trials(out):
-    st = optuna.load_study(study_name="deltahands-design", storage=optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(os.path.join(out, "study.journal"))))
+    st = optuna.load_study(
+        study_name="deltahands-design",
+        storage=optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(os.path.join(out, "study.journal"))
+        ),
+    )
     return {t.number: (t.state.name, t.params, t.values) for t in st.get_trials()}
 
 
@@ -138,7 +153,9 @@ def small_study(tmp_path_factory):
 def test_a_study_writes_its_front_and_reproduces_with_deltahands_grasp(small_study, capsys, tmp_path):
     d, space = small_study
     out = str(d / "study")
-    line = _design([str(space), "--out", out, "--trials", "6", "--samples", str(SAMPLES), "--seed", "3", "--json"], capsys)
+    line = _design(
+        [str(space), "--out", out, "--trials", "6", "--samples", str(SAMPLES), "--seed", "3", "--json"], capsys
+    )
     with open(os.path.join(out, "pareto.json")) as f:
         assert json.load(f) == line
     assert {"pareto.json", "pareto.png", "report.md", "designs", "study.journal"} <= set(os.listdir(out))
@@ -149,7 +166,23 @@ def test_a_study_writes_its_front_and_reproduces_with_deltahands_grasp(small_stu
         hand = dh.HandSpec.from_toml(path)
         assert hand.num_actuators == e["actuators"] == e["objectives"]["actuators"]
         js = tmp_path / f"{e['name']}.json"
-        assert cli_main(["grasp", "--hands", path, "--samples", str(SAMPLES), "--seed", "3", "--json", str(js), "--no-progress"]) == 0
+        assert (
+            cli_main(
+                [
+                    "grasp",
+                    "--hands",
+                    path,
+                    "--samples",
+                    str(SAMPLES),
+                    "--seed",
+                    "3",
+                    "--json",
+                    str(js),
+                    "--no-progress",
+                ]
+            )
+            == 0
+        )
         again = obj.grasp_objectives(json.loads(js.read_text())["cells"])
         assert again == {k: e["objectives"][k] for k in again}  # exactly
 
@@ -158,7 +191,9 @@ def test_a_rerun_resumes_and_keeps_its_trials(small_study, capsys):
     d, space = small_study
     out = str(d / "study")
     before = _trials(out)
-    line = _design([str(space), "--out", out, "--trials", "8", "--samples", str(SAMPLES), "--seed", "3", "--json"], capsys)
+    line = _design(
+        [str(space), "--out", out, "--trials", "8", "--samples", str(SAMPLES), "--seed", "3", "--json"], capsys
+    )
     after = _trials(out)
     assert sum(line["trials"][k] for k in ("complete", "pruned")) == 8
     assert {k: after[k] for k in before} == before
@@ -198,13 +233,28 @@ def test_a_killed_study_resumes_and_keeps_its_trials(small_study):
     fast = d / "fast_kill.yaml"
     fast.write_text(FAST)
     out = str(d / "killed")
-    cmd = [sys.executable, "-m", "deltahands.cli", "design", str(fast), "--out", out, "--samples", str(SAMPLES), "--seed", "2"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "deltahands.cli",
+        "design",
+        str(fast),
+        "--out",
+        out,
+        "--samples",
+        str(SAMPLES),
+        "--seed",
+        "2",
+    ]
     p = subprocess.Popen(cmd + ["--trials", "1000"], env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.time() + 120
         while time.time() < deadline:
             time.sleep(0.5)
-            if os.path.exists(os.path.join(out, "study.journal")) and sum(s != "RUNNING" for s, _, _ in _trials(out).values()) >= 4:
+            if (
+                os.path.exists(os.path.join(out, "study.journal"))
+                and sum(s != "RUNNING" for s, _, _ in _trials(out).values()) >= 4
+            ):
                 break
     finally:
         p.send_signal(signal.SIGKILL)
@@ -224,9 +274,15 @@ def test_two_workers_share_one_storage(small_study, capsys):
     fast = d / "fast_workers.yaml"
     fast.write_text(FAST)
     out = str(d / "workers")
-    line = _design([str(fast), "--out", out, "--trials", "8", "--samples", str(SAMPLES), "--workers", "2", "--json"], capsys)
-    st = optuna.load_study(study_name="deltahands-design", storage=optuna.storages.JournalStorage(
-        optuna.storages.journal.JournalFileBackend(os.path.join(out, "study.journal"))))
+    line = _design(
+        [str(fast), "--out", out, "--trials", "8", "--samples", str(SAMPLES), "--workers", "2", "--json"], capsys
+    )
+    st = optuna.load_study(
+        study_name="deltahands-design",
+        storage=optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(os.path.join(out, "study.journal"))
+        ),
+    )
     trials = st.get_trials()
     assert 8 <= sum(line["trials"][k] for k in ("complete", "pruned")) <= 9  # the last two may start together
     assert len({t.user_attrs["worker"]["pid"] for t in trials}) == 2

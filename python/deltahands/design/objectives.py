@@ -102,7 +102,9 @@ def finger_normal_force(base_radius: float, ee_radius: float, link_length: float
 
 def normal_force(hand) -> float:
     geos = [hand.geometry(k) for k in range(hand.num_fingers)]
-    return float(np.mean([finger_normal_force(g["base_radius"], g["ee_radius"], g["link_length"], g["stroke"]) for g in geos]))
+    return float(
+        np.mean([finger_normal_force(g["base_radius"], g["ee_radius"], g["link_length"], g["stroke"]) for g in geos])
+    )
 
 
 def evaluate(hand, names, samples: int, seed: int) -> tuple[dict, dict]:

@@ -50,15 +50,30 @@ def candidates(content: dict, per_target: int = 4) -> dict:
         dom = [e for e in content["front"] if r in e["dominates"]]
         if dom:
             dom.sort(key=lambda e: -_margin(e["objectives"], ref))
-            out[r] = {"kind": "dominating", "designs": [e["name"] for e in dom[:per_target]], "dominating_at_study_samples": len(dom)}
+            out[r] = {
+                "kind": "dominating",
+                "designs": [e["name"] for e in dom[:per_target]],
+                "dominating_at_study_samples": len(dom),
+            }
         else:
             near = [e for e in content["front"] if e["actuators"] <= ref.get("actuators", 1e9)]
             near.sort(key=lambda e: _shortfall(e["objectives"], ref, names))
-            out[r] = {"kind": "closest", "designs": [e["name"] for e in near[:per_target]], "dominating_at_study_samples": 0}
+            out[r] = {
+                "kind": "closest",
+                "designs": [e["name"] for e in near[:per_target]],
+                "dominating_at_study_samples": 0,
+            }
     return out
 
 
-def recheck(out: str, factor: int = 10, storage: str | None = None, study_name: str | None = None, per_target: int = 4, log=print) -> dict:
+def recheck(
+    out: str,
+    factor: int = 10,
+    storage: str | None = None,
+    study_name: str | None = None,
+    per_target: int = 4,
+    log=print,
+) -> dict:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -68,7 +83,12 @@ def recheck(out: str, factor: int = 10, storage: str | None = None, study_name: 
     names = [o["name"] for o in content["objectives"]]
     samples, seed = content["samples"] * factor, content["seed"]
     picks = candidates(content, per_target)
-    tomls = {e["name"]: t.user_attrs["toml"] for t in study.get_trials(deepcopy=False) for e in content["front"] if e["trial"] == t.number}
+    tomls = {
+        e["name"]: t.user_attrs["toml"]
+        for t in study.get_trials(deepcopy=False)
+        for e in content["front"]
+        if e["trial"] == t.number
+    }
     wanted = list(dict.fromkeys(d for p in picks.values() for d in p["designs"]))
     refs = {}
     for r in ("paper-12",) + TARGETS:
@@ -79,22 +99,52 @@ def recheck(out: str, factor: int = 10, storage: str | None = None, study_name: 
     for d in wanted:
         values, _ = obj.evaluate(HandSpec.from_toml(tomls[d]), names, samples, seed)
         entry = next(e for e in content["front"] if e["name"] == d)
-        designs.append({"name": d, "fingers": entry["fingers"], "coupling": entry["coupling"], "objectives": values,
-                        "study_objectives": entry["objectives"], "dominates": [r for r in TARGETS if obj.dominates(values, refs[r], names)]})
+        designs.append(
+            {
+                "name": d,
+                "fingers": entry["fingers"],
+                "coupling": entry["coupling"],
+                "objectives": values,
+                "study_objectives": entry["objectives"],
+                "dominates": [r for r in TARGETS if obj.dominates(values, refs[r], names)],
+            }
+        )
         if log:
-            log(f"recheck {d} at {samples} samples: {describe(values)}; dominates {designs[-1]['dominates'] or 'none'}")
+            log(
+                f"recheck {d} at {samples} samples: {describe(values)}; dominates {designs[-1]['dominates'] or 'none'}"
+            )
     answer = {}
     for r, p in picks.items():
         held = [d["name"] for d in designs if d["name"] in p["designs"] and r in d["dominates"]]
         if p["kind"] == "dominating":
-            answer[r] = (f"{p['dominating_at_study_samples']} front designs dominate it at {content['samples']} samples; of the "
-                         f"{len(p['designs'])} re-checked, {len(held)} still dominate at {samples}: {', '.join(held) or 'none'}")
+            answer[r] = (
+                f"{p['dominating_at_study_samples']} front designs dominate it at {content['samples']} samples; "
+                "of the "
+                f"{len(p['designs'])} re-checked, {len(held)} still dominate at {samples}: {', '.join(held) or 'none'}"
+            )
         else:
-            worst = [f"{d['name']} ({_shortfall(d['objectives'], refs[r], names)[0]} objectives worse)" for d in designs if d["name"] in p["designs"]]
-            answer[r] = (f"no design dominates it at {content['samples']} samples; the closest, re-checked at {samples}: "
-                         + ", ".join(worst) + (f"; dominating at {samples}: {', '.join(held)}" if held else ""))
-    result = {"study": content["study"], "storage": redact(url), "factor": factor, "samples": samples, "seed": seed,
-              "objectives": names, "candidates": picks, "references": refs, "designs": designs, "answer": answer}
+            worst = [
+                f"{d['name']} ({_shortfall(d['objectives'], refs[r], names)[0]} objectives worse)"
+                for d in designs
+                if d["name"] in p["designs"]
+            ]
+            answer[r] = (
+                f"no design dominates it at {content['samples']} samples; the closest, re-checked at {samples}: "
+                + ", ".join(worst)
+                + (f"; dominating at {samples}: {', '.join(held)}" if held else "")
+            )
+    result = {
+        "study": content["study"],
+        "storage": redact(url),
+        "factor": factor,
+        "samples": samples,
+        "seed": seed,
+        "objectives": names,
+        "candidates": picks,
+        "references": refs,
+        "designs": designs,
+        "answer": answer,
+    }
     with open(os.path.join(out, "recheck.json"), "w") as f:
         json.dump(result, f, indent=1)
         f.write("\n")

@@ -12,6 +12,13 @@ import numpy as np
 from .._native import HandSpec
 from . import objectives as obj
 
+READING = (
+    "A design is Pareto-optimal when no evaluated design is at least as good on every objective and better on "
+    "one. `pareto.png` plots the front on pairs of objectives (grey: every evaluated design; blue: the front; "
+    "stars: the paper's hands); a design that looks dominated in one panel may be better on an objective not "
+    "shown. The grasp objectives are estimates from the study's samples (every design sees the same random "
+    "streams); the workspace, the force and the actuator count are exact. docs/design.md explains each objective."
+)
 NOTE_REFERENCES = "paper-12, paper-9 and paper-5 on the same objectives, samples and seed"
 
 
@@ -21,7 +28,12 @@ def _trial_states(study):
     S = optuna.trial.TrialState
     trials = study.get_trials(deepcopy=False)
     by = collections.Counter(t.state for t in trials)
-    counts = {"complete": by[S.COMPLETE], "pruned": by[S.PRUNED], "failed": by[S.FAIL], "running": by[S.RUNNING] + by[S.WAITING]}
+    counts = {
+        "complete": by[S.COMPLETE],
+        "pruned": by[S.PRUNED],
+        "failed": by[S.FAIL],
+        "running": by[S.RUNNING] + by[S.WAITING],
+    }
     reasons = collections.Counter(t.user_attrs.get("pruned_reason", "unknown") for t in trials if t.state == S.PRUNED)
     complete = [t for t in trials if t.state == S.COMPLETE]
     return counts, dict(reasons.most_common()), complete
@@ -40,23 +52,27 @@ def collect(study, url: str) -> dict:
     for t in front:
         values = dict(zip(names, t.values))
         name = design_name(t.number)
-        entries.append({
-            "name": name,
-            "trial": t.number,
-            "toml": f"designs/{name}.toml",
-            "actuators": HandSpec.from_toml(t.user_attrs["toml"]).num_actuators,
-            "fingers": t.user_attrs.get("fingers"),
-            "coupling": t.params.get("coupling", None),
-            "objectives": values,
-            "dominates": [r for r, rv in refs.items() if obj.dominates(values, rv, names)],
-        })
+        entries.append(
+            {
+                "name": name,
+                "trial": t.number,
+                "toml": f"designs/{name}.toml",
+                "actuators": HandSpec.from_toml(t.user_attrs["toml"]).num_actuators,
+                "fingers": t.user_attrs.get("fingers"),
+                "coupling": t.params.get("coupling", None),
+                "objectives": values,
+                "dominates": [r for r, rv in refs.items() if obj.dominates(values, rv, names)],
+            }
+        )
     seconds = [t.user_attrs["seconds"]["trial"] for t in complete if "seconds" in t.user_attrs]
     return {
         "study": study.study_name,
         "storage": redact(url),
         "samples": s["samples"],
         "seed": s["seed"],
-        "objectives": [{"name": n, "direction": obj.OBJECTIVES[n].direction, "unit": obj.OBJECTIVES[n].unit} for n in names],
+        "objectives": [
+            {"name": n, "direction": obj.OBJECTIVES[n].direction, "unit": obj.OBJECTIVES[n].unit} for n in names
+        ],
         "trials": counts,
         "pruned_reasons": reasons,
         "trial_seconds": {"mean": float(np.mean(seconds)), "median": float(np.median(seconds))} if seconds else None,
@@ -115,7 +131,9 @@ def plot(content: dict, all_values, path: str) -> None:
     rows = int(np.ceil(len(pairs) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.9 * rows), squeeze=False)
     allv = np.array(all_values, dtype=float).reshape(-1, len(names))
-    front = np.array([[e["objectives"][n] for n in names] for e in content["front"]], dtype=float).reshape(-1, len(names))
+    front = np.array([[e["objectives"][n] for n in names] for e in content["front"]], dtype=float).reshape(
+        -1, len(names)
+    )
     marks = {"paper-12": ("*", "tab:red"), "paper-9": ("*", "tab:purple"), "paper-5": ("*", "tab:green")}
     for ax, (i, j) in zip(axes.flat, pairs):
         ax.scatter(allv[:, i], allv[:, j], s=8, c="0.75", label="evaluated designs")
@@ -127,12 +145,15 @@ def plot(content: dict, all_values, path: str) -> None:
             ax.annotate(r, (v[names[i]], v[names[j]]), fontsize=7, xytext=(4, 4), textcoords="offset points")
         ax.set(xlabel=obj.OBJECTIVES[names[i]].label, ylabel=obj.OBJECTIVES[names[j]].label)
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(pairs):]:
+    for ax in list(axes.flat)[len(pairs) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7, loc="best")
     t = content["trials"]
-    fig.suptitle(f"{content['study']}: {len(front)} Pareto-optimal of {t['complete']} evaluated designs ({t['pruned']} pruned), "
-                 f"{content['samples']} grasps per object; stars: the paper's hands")
+    fig.suptitle(
+        f"{content['study']}: {len(front)} Pareto-optimal of {t['complete']} evaluated designs "
+        f"({t['pruned']} pruned), "
+        f"{content['samples']} grasps per object; stars: the paper's hands"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -154,8 +175,11 @@ def _table(names, rows) -> list[str]:
     head = "| design | fingers | coupling | " + " | ".join(obj.OBJECTIVES[n].label for n in names) + " | dominates |"
     lines = [head, "|---|---|---|" + "---:|" * len(names) + "---|"]
     for r in rows:
-        lines.append(f"| {r['name']} | {r.get('fingers') or ''} | {r.get('coupling') or ''} | "
-                     + " | ".join(_fmt(n, r["objectives"][n]) for n in names) + f" | {', '.join(r.get('dominates') or []) or '-'} |")
+        lines.append(
+            f"| {r['name']} | {r.get('fingers') or ''} | {r.get('coupling') or ''} | "
+            + " | ".join(_fmt(n, r["objectives"][n]) for n in names)
+            + f" | {', '.join(r.get('dominates') or []) or '-'} |"
+        )
     return lines
 
 
@@ -163,34 +187,61 @@ def markdown(c: dict, recheck: dict | None = None) -> str:
     names = [o["name"] for o in c["objectives"]]
     t = c["trials"]
     lines = [f"# Design study `{c['study']}`", ""]
-    lines.append(f"Storage `{c['storage']}`; {c['samples']} grasps per object and design, seed {c['seed']}; objectives: "
-                 + ", ".join(f"{o['name']} ({o['direction']})" for o in c["objectives"]) + ".")
+    lines.append(
+        f"Storage `{c['storage']}`; {c['samples']} grasps per object and design, seed {c['seed']}; objectives: "
+        + ", ".join(f"{o['name']} ({o['direction']})" for o in c["objectives"])
+        + "."
+    )
     lines.append("")
     ts = c.get("trial_seconds")
-    lines.append(f"Trials: {t['complete']} evaluated, {t['pruned']} pruned (invalid designs), {t['failed']} failed, {t['running']} running"
-                 + (f"; an evaluated trial took {ts['mean']:.1f} s on average (median {ts['median']:.1f} s)." if ts else "."))
+    lines.append(
+        f"Trials: {t['complete']} evaluated, {t['pruned']} pruned (invalid designs), {t['failed']} failed, "
+        f"{t['running']} running"
+        + (f"; an evaluated trial took {ts['mean']:.1f} s on average (median {ts['median']:.1f} s)." if ts else ".")
+    )
     if c["pruned_reasons"]:
-        lines += ["", "| why pruned | trials |", "|---|---:|"] + [f"| {k} | {v} |" for k, v in c["pruned_reasons"].items()]
+        lines += ["", "| why pruned | trials |", "|---|---:|"] + [
+            f"| {k} | {v} |" for k, v in c["pruned_reasons"].items()
+        ]
     lines += ["", f"## The paper's hands ({NOTE_REFERENCES})", ""]
     lines += _table(names, [{"name": r, "objectives": v} for r, v in c["references"].items()])
-    lines += ["", f"## The Pareto front ({len(c['front'])} designs)", "", "Each design's hand spec is `designs/NAME.toml`.", ""]
+    lines += [
+        "",
+        f"## The Pareto front ({len(c['front'])} designs)",
+        "",
+        "Each design's hand spec is `designs/NAME.toml`.",
+        "",
+    ]
     lines += _table(names, c["front"])
     lines += ["", "## Does a design dominate the paper's hands?", ""]
     for r, ds in c["dominating"].items():
         if r == "paper-12":
             continue
-        lines.append(f"- {r}: " + (f"{len(ds)} Pareto-optimal designs dominate it at {c['samples']} samples: {', '.join(ds)}." if ds
-                                  else f"no evaluated design dominates it at {c['samples']} samples."))
+        lines.append(
+            f"- {r}: "
+            + (
+                f"{len(ds)} Pareto-optimal designs dominate it at {c['samples']} samples: {', '.join(ds)}."
+                if ds
+                else f"no evaluated design dominates it at {c['samples']} samples."
+            )
+        )
     if recheck:
-        lines += ["", f"### Re-checked with {recheck['samples']} samples per object (x{recheck['factor']}), seed {recheck['seed']}", ""]
-        lines += _table(names, [{"name": r, "objectives": v} for r, v in recheck["references"].items()] + recheck["designs"])
+        lines += [
+            "",
+            f"### Re-checked with {recheck['samples']} samples per object (x{recheck['factor']}), "
+            f"seed {recheck['seed']}",
+            "",
+        ]
+        lines += _table(
+            names, [{"name": r, "objectives": v} for r, v in recheck["references"].items()] + recheck["designs"]
+        )
         lines.append("")
         for r, v in recheck["answer"].items():
             lines.append(f"- {r}: {v}")
-    lines += ["", "## How to read it", "",
-              "A design is Pareto-optimal when no evaluated design is at least as good on every objective and better on one. "
-              "`pareto.png` plots the front on pairs of objectives (grey: every evaluated design; blue: the front; stars: the "
-              "paper's hands); a design that looks dominated in one panel may be better on an objective not shown. The grasp "
-              "objectives are estimates from the study's samples (every design sees the same random streams); the workspace, "
-              "the force and the actuator count are exact. docs/design.md explains each objective."]
+    lines += [
+        "",
+        "## How to read it",
+        "",
+        READING,
+    ]
     return "\n".join(lines) + "\n"

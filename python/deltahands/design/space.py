@@ -131,7 +131,11 @@ class Space:
         """All of a design's parameters, drawn from an Optuna trial (fixed ones included)."""
         params = {}
         for name, value in self.parameters.items():
-            keys = [f"f{k}.{name}" for k in range(MAX_FINGERS)] if name in PER_FINGER and self.geometry == "per_finger" else [name]
+            keys = (
+                [f"f{k}.{name}" for k in range(MAX_FINGERS)]
+                if name in PER_FINGER and self.geometry == "per_finger"
+                else [name]
+            )
             for key in keys:
                 if isinstance(value, Range):
                     if PARAMETERS[name] == "int":
@@ -146,7 +150,9 @@ class Space:
             for k in range(MAX_FINGERS):
                 for i in range(3):
                     # 0: the leg's own actuator; j >= 1: shared actuator j.
-                    params[f"f{k}.leg{i}"] = trial.suggest_int(f"f{k}.leg{i}", 0, int(self.parameters["shared_actuators"]))
+                    params[f"f{k}.leg{i}"] = trial.suggest_int(
+                        f"f{k}.leg{i}", 0, int(self.parameters["shared_actuators"])
+                    )
         return params
 
     def decode(self, params: dict) -> Design:
@@ -160,7 +166,14 @@ class Space:
         geometries = [tuple(geo(k, g) for g in PER_FINGER) for k in range(n)]
         pattern = params["coupling"]
         legs = [[int(params[f"f{k}.leg{i}"]) for i in range(3)] for k in range(n)] if pattern == "free" else None
-        return Design(n, angles, float(params["palm_radius_mm"]), geometries, float(params["stroke_mm"]), topology(pattern, n, legs))
+        return Design(
+            n,
+            angles,
+            float(params["palm_radius_mm"]),
+            geometries,
+            float(params["stroke_mm"]),
+            topology(pattern, n, legs),
+        )
 
     def toml(self, params: dict, name: str) -> str:
         """The hand spec of a design, as TOML text (not yet validated)."""
@@ -189,7 +202,9 @@ def topology(pattern: str, n: int, legs=None) -> list[list[int]]:
     them. ``outer`` on one finger puts two legs on one actuator, which validation refuses.
     """
     if pattern not in PATTERNS:
-        raise UnknownNameError(f"unknown coupling pattern `{pattern}` (parameter `coupling`); allowed: {', '.join(PATTERNS)}")
+        raise UnknownNameError(
+            f"unknown coupling pattern `{pattern}` (parameter `coupling`); allowed: {', '.join(PATTERNS)}"
+        )
     if pattern == "free":
         if legs is None or len(legs) != n:
             raise ConfigError("coupling: the free pattern needs three leg labels per finger")
@@ -228,13 +243,28 @@ def _num(x: float) -> str:
 
 def design_toml(d: Design, name: str) -> str:
     """The TOML text of a decoded design (lengths to metres, angles to radians)."""
-    mm = lambda v: v / 1000.0  # noqa: E731 -- division keeps 20 mm exactly 0.02
+    mm = lambda v: v / 1000.0
     b0, e0, l0 = d.geometries_mm[0]
     lines = [f'name = "{name}"', f"num_actuators = {d.num_actuators}", "", "[geometry]"]
-    lines += [f"base_radius = {_num(mm(b0))}", f"ee_radius = {_num(mm(e0))}", f"link_length = {_num(mm(l0))}", f"stroke = {_num(mm(d.stroke_mm))}"]
+    lines += [
+        f"base_radius = {_num(mm(b0))}",
+        f"ee_radius = {_num(mm(e0))}",
+        f"link_length = {_num(mm(l0))}",
+        f"stroke = {_num(mm(d.stroke_mm))}",
+    ]
     lines += ["", "[tip]", f"radius = {_num(TIP['radius'])}", f"offset = [{', '.join(map(_num, TIP['offset']))}]"]
-    lines += ["", "[layout]", f"radius = {_num(mm(d.palm_radius_mm))}", f"coupling_link_length = {_num(COUPLING_LINK_LENGTH)}"]
-    lines += ["", "[mount]", f"position = [{', '.join(map(_num, MOUNT['position']))}]", f"rpy = [{', '.join(map(_num, MOUNT['rpy']))}]"]
+    lines += [
+        "",
+        "[layout]",
+        f"radius = {_num(mm(d.palm_radius_mm))}",
+        f"coupling_link_length = {_num(COUPLING_LINK_LENGTH)}",
+    ]
+    lines += [
+        "",
+        "[mount]",
+        f"position = [{', '.join(map(_num, MOUNT['position']))}]",
+        f"rpy = [{', '.join(map(_num, MOUNT['rpy']))}]",
+    ]
     for k in range(d.fingers):
         lines += ["", "[[fingers]]", f"angle = {_num(math.radians(d.angles_deg[k]))}", f"actuators = {d.topology[k]}"]
         if d.geometries_mm[k] != d.geometries_mm[0]:
@@ -316,7 +346,9 @@ def _check_parameter(name: str, kind: str, value):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(f"{field}.{key}: expected a finite number, got {v!r}")
         if not low < high:
-            raise ConfigError(f"{field}: empty range [{low}, {high}]; low must be below high (a number fixes the value)")
+            raise ConfigError(
+                f"{field}: empty range [{low}, {high}]; low must be below high (a number fixes the value)"
+            )
         if step is not None:
             if step <= 0 or kind == "int":
                 raise ConfigError(f"{field}.step: expected a positive step for a float range, got {step!r}")

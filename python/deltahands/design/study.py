@@ -87,7 +87,7 @@ def _rdb_storage(url: str, attempts: int = 5):
                 return optuna.storages.RDBStorage(url, heartbeat_interval=60, grace_period=180)
         except ImportError:
             raise
-        except Exception:  # noqa: BLE001
+        except Exception:
             if i == attempts - 1:
                 raise
             time.sleep(1.0 + i)
@@ -104,7 +104,9 @@ def make_sampler(space: Space, seed: int, worker: int, start: int, shared: bool 
     salt = [zlib.crc32(socket.gethostname().encode()), os.getpid()] if shared else []
     seq = int(np.random.SeedSequence([seed, worker, start, *salt]).generate_state(1)[0])
     if s["name"] == "tpe":
-        return optuna.samplers.TPESampler(seed=seq, n_startup_trials=s.get("n_startup_trials") or 10, multivariate=True)
+        return optuna.samplers.TPESampler(
+            seed=seq, n_startup_trials=s.get("n_startup_trials") or 10, multivariate=True
+        )
     return optuna.samplers.NSGAIISampler(seed=seq, population_size=s.get("population_size") or 50)
 
 
@@ -127,10 +129,16 @@ def open_study(space: Space, url: str, name: str, samples: int, seed: int, creat
     if have is None and create:
         study.set_user_attr("settings", want)
     elif have is not None and create:
-        for key, flag in (("samples", "--samples"), ("seed", "--seed"), ("objectives", "space.objectives"), ("space", "the space")):
+        for key, flag in (
+            ("samples", "--samples"),
+            ("seed", "--seed"),
+            ("objectives", "space.objectives"),
+            ("space", "the space"),
+        ):
             if have[key] != want[key]:
                 raise ConfigError(
-                    f"{flag}: study `{name}` in {redact(url)} was made with {key} {_short(have[key])}, not {_short(want[key])}; "
+                    f"{flag}: study `{name}` in {redact(url)} was made with {key} {_short(have[key])}, "
+                    f"not {_short(want[key])}; "
                     "a study keeps its settings (use another --out, --study or --storage)"
                 )
     return study
@@ -149,7 +157,9 @@ def fail_dead_trials(study) -> int:
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         w = t.user_attrs.get("worker") or {}
         if w.get("host") == host and not _alive(w.get("pid")):
-            study._storage.set_trial_user_attr(t._trial_id, "fail_reason", f"interrupted: worker {w.get('pid')} on {host} died")
+            study._storage.set_trial_user_attr(
+                t._trial_id, "fail_reason", f"interrupted: worker {w.get('pid')} on {host} died"
+            )
             study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
             n += 1
     return n
@@ -210,7 +220,11 @@ class Objective:
         trial.set_user_attr("fingers", hand.num_fingers)
         trial.set_user_attr("grasp", details.get("grasp"))
         trial.set_user_attr("seconds", {**details["seconds"], "trial": time.perf_counter() - t0})
-        self._log(f"trial {trial.number}: {name}, {hand.num_fingers} fingers, {params['coupling']}: " + describe(values) + f" ({time.perf_counter() - t0:.1f} s)")
+        self._log(
+            f"trial {trial.number}: {name}, {hand.num_fingers} fingers, {params['coupling']}: "
+            + describe(values)
+            + f" ({time.perf_counter() - t0:.1f} s)"
+        )
         return [values[n] for n in self.space.objectives]
 
     def _log(self, line):
@@ -239,10 +253,14 @@ def references(study, space: Space, samples: int, seed: int, log=None) -> dict:
 
 def finished(study) -> int:
     optuna = _optuna()
-    return len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)))
+    return len(
+        study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED))
+    )
 
 
-def _optimize(space_yaml: str, url: str, name: str, trials: int, samples: int, seed: int, worker: int, log_to_stderr: bool):
+def _optimize(
+    space_yaml: str, url: str, name: str, trials: int, samples: int, seed: int, worker: int, log_to_stderr: bool
+):
     """One worker: run trials until the study has ``trials`` finished ones."""
     from .space import load_space
 
@@ -254,7 +272,9 @@ def _optimize(space_yaml: str, url: str, name: str, trials: int, samples: int, s
     running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
     study.sampler = make_sampler(space, seed, worker, start, shared="://" in url or bool(running))
     log = (lambda s: print(f"[worker {worker}] {s}", file=sys.stderr, flush=True)) if log_to_stderr else None
-    done = optuna.study.MaxTrialsCallback(trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED))
+    done = optuna.study.MaxTrialsCallback(
+        trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    )
     if trials > start:
         study.optimize(Objective(space, samples, seed, log), n_trials=trials - start, callbacks=[done], catch=())
 
@@ -266,8 +286,17 @@ def _worker_entry(kwargs):  # a module-level function: spawned processes import 
         pass
 
 
-def run(space: Space, out: str, trials: int, samples: int, seed: int, storage: str | None = None, study_name: str | None = None,
-        workers: int = 1, log=print) -> dict:
+def run(
+    space: Space,
+    out: str,
+    trials: int,
+    samples: int,
+    seed: int,
+    storage: str | None = None,
+    study_name: str | None = None,
+    workers: int = 1,
+    log=print,
+) -> dict:
     """Run (or resume) the study to ``trials`` finished trials and write its outputs."""
     from . import report
 
@@ -284,10 +313,21 @@ def run(space: Space, out: str, trials: int, samples: int, seed: int, storage: s
         log(f"marked {stale} trial(s) of dead workers as failed")
     start = finished(study)
     if log:
-        log(f"study {name} in {redact(url)}: {start} finished trials, running to {trials} ({samples} grasps per object, seed {seed}, {workers} worker(s))")
+        log(
+            f"study {name} in {redact(url)}: {start} finished trials, running to {trials} "
+            f"({samples} grasps per object, seed {seed}, {workers} worker(s))"
+        )
     references(study, space, samples, seed, log)
     t0 = time.perf_counter()
-    kwargs = dict(space_yaml=space.to_yaml(), url=url, name=name, trials=trials, samples=samples, seed=seed, log_to_stderr=log is not None)
+    kwargs = dict(
+        space_yaml=space.to_yaml(),
+        url=url,
+        name=name,
+        trials=trials,
+        samples=samples,
+        seed=seed,
+        log_to_stderr=log is not None,
+    )
     if workers == 1:
         _optimize(worker=0, **kwargs)
     else:

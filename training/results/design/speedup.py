@@ -27,12 +27,20 @@ def main():
     p.add_argument("--samples", type=int, default=1000)
     a = p.parse_args()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.load_study(study_name="deltahands-design", storage=open_storage(os.path.join(HERE, "study.journal")))
+    study = optuna.load_study(
+        study_name="deltahands-design", storage=open_storage(os.path.join(HERE, "study.journal"))
+    )
     done = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
     step = max(1, len(done) // a.designs)
     picked = [t.params for t in done[::step][: a.designs]]
     space = load_space(study.user_attrs["settings"]["space"])
-    out = {"designs": len(picked), "samples": a.samples, "cpus": os.cpu_count(), "load_before": os.getloadavg(), "runs": {}}
+    out = {
+        "designs": len(picked),
+        "samples": a.samples,
+        "cpus": os.cpu_count(),
+        "load_before": os.getloadavg(),
+        "runs": {},
+    }
     for workers in (1, 2):
         d = tempfile.mkdtemp(prefix=f"design-speedup-{workers}-")
         s = open_study(space, os.path.join(d, "study.journal"), "deltahands-design", a.samples, 0)
