@@ -39,6 +39,11 @@ def _trial_states(study):
     return counts, dict(reasons.most_common()), complete
 
 
+def design_key(trial) -> str:
+    """A design's identity: its spec without the name line (trials are named by number)."""
+    return trial.user_attrs["toml"].split("\n", 1)[1]
+
+
 def collect(study, url: str) -> dict:
     """The content of ``pareto.json`` (without writing anything)."""
     from .study import design_name, redact
@@ -48,6 +53,12 @@ def collect(study, url: str) -> dict:
     counts, reasons, complete = _trial_states(study)
     refs = {k: v["objectives"] for k, v in study.user_attrs.get("references", {}).items()}
     front = sorted(study.best_trials if complete else [], key=lambda t: (t.values[0], t.number))
+    # NSGA-II can breed a child equal to a parent (every gene from one, no mutation): the
+    # same design, the same values. The front lists it once, with the trials that repeat it.
+    repeats: dict = {}
+    for t in front:
+        repeats.setdefault(design_key(t), []).append(t.number)
+    front = [t for t in front if repeats[design_key(t)][0] == t.number]
     entries = []
     for t in front:
         values = dict(zip(names, t.values))
@@ -62,9 +73,10 @@ def collect(study, url: str) -> dict:
                 "coupling": t.params.get("coupling", None),
                 "objectives": values,
                 "dominates": [r for r, rv in refs.items() if obj.dominates(values, rv, names)],
+            "repeated_by": repeats[design_key(t)][1:],
             }
         )
-    seconds = [t.user_attrs["seconds"]["trial"] for t in complete if "seconds" in t.user_attrs]
+    seconds = [t.user_attrs["seconds"]["trial"] for t in complete if "seconds" in t.user_attrs and "repeat_of" not in t.user_attrs]
     return {
         "study": study.study_name,
         "storage": redact(url),

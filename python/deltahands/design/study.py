@@ -198,7 +198,6 @@ class Objective:
     def __call__(self, trial):
         optuna = _optuna()
         t0 = time.perf_counter()
-        trial.set_user_attr("worker", {"host": socket.gethostname(), "pid": os.getpid()})
         params = self.space.suggest(trial)  # every parameter first: a fixed-dimension trial
         name = design_name(trial.number)
         try:
@@ -209,6 +208,14 @@ class Objective:
             trial.set_user_attr("pruned_reason", why)
             self._log(f"trial {trial.number}: pruned, {why}")
             raise optuna.TrialPruned(why) from None
+        same = _evaluated_before(trial, text)
+        if same is not None:  # NSGA-II bred a design already evaluated: its values are exact
+            for key in ("toml", "fingers", "grasp"):
+                trial.set_user_attr(key, text if key == "toml" else same.user_attrs.get(key))
+            trial.set_user_attr("repeat_of", same.number)
+            trial.set_user_attr("seconds", {"trial": time.perf_counter() - t0})
+            self._log(f"trial {trial.number}: {name} repeats trial {same.number}")
+            return list(same.values)
         try:
             values, details = obj.evaluate(hand, self.space.objectives, self.samples, self.seed)
         except DeltaHandsError as e:  # e.g. the force rig's physics refusing a geometry
@@ -230,6 +237,16 @@ class Objective:
     def _log(self, line):
         if self.log:
             self.log(line)
+
+
+def _evaluated_before(trial, text: str):
+    """A finished trial of the same design (the spec but its name line), or None."""
+    optuna = _optuna()
+    key = text.split("\n", 1)[1]
+    for t in trial.study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)):
+        if t.user_attrs.get("toml", "").split("\n", 1)[-1] == key:
+            return t
+    return None
 
 
 def describe(values: dict) -> str:
@@ -270,13 +287,28 @@ def _optimize(
     study = open_study(space, url, name, samples, seed, create=False)
     start = finished(study)
     running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
-    study.sampler = make_sampler(space, seed, worker, start, shared="://" in url or bool(running))
+    study.sampler = _recording(make_sampler(space, seed, worker, start, shared="://" in url or bool(running)))
     log = (lambda s: print(f"[worker {worker}] {s}", file=sys.stderr, flush=True)) if log_to_stderr else None
     done = optuna.study.MaxTrialsCallback(
         trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     )
     if trials > start:
         study.optimize(Objective(space, samples, seed, log), n_trials=trials - start, callbacks=[done], catch=())
+
+
+def _recording(sampler):
+    """The sampler, made to record this worker on each trial as the trial is created (before
+    the sampler's own work), so that a worker killed at any point leaves a trial that says
+    whose it was."""
+    inner = sampler.before_trial
+    me = {"host": socket.gethostname(), "pid": os.getpid()}
+
+    def before_trial(study, trial):
+        study._storage.set_trial_user_attr(trial._trial_id, "worker", me)
+        inner(study, trial)
+
+    sampler.before_trial = before_trial
+    return sampler
 
 
 def _worker_entry(kwargs):  # a module-level function: spawned processes import it
