@@ -214,6 +214,14 @@ def test_the_same_seed_gives_the_same_study(small_study):
     assert runs[0] == runs[1]
 
 
+def test_the_tpe_sampler_runs(small_study, capsys):
+    d, _ = small_study
+    tpe = d / "tpe.yaml"
+    tpe.write_text(FAST.replace("sampler: {name: nsga2, population_size: 4}", "sampler: {name: tpe, n_startup_trials: 2}"))
+    line = _design([str(tpe), "--out", str(d / "tpe"), "--trials", "4", "--samples", str(SAMPLES), "--json"], capsys)
+    assert sum(line["trials"][k] for k in ("complete", "pruned")) == 4
+
+
 def test_invalid_designs_are_pruned_with_their_reason(small_study, capsys):
     d, _ = small_study
     cramped = d / "cramped.yaml"

@@ -35,7 +35,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         default=100,
         help="finished trials (evaluated + pruned) to reach, counting earlier runs (default 100)",
     )
-    d.add_argument("--samples", type=int, default=500, help="grasps per object and design (default 500)")
+    d.add_argument("--samples", type=int, default=1000, help="grasps per object and design (default 1000)")
     d.add_argument("--seed", type=int, default=0, help="seed of the sampler and of the grasp draws (default 0)")
     d.add_argument(
         "--storage",
