@@ -135,7 +135,7 @@ def recheck(
             )
     result = {
         "study": content["study"],
-        "storage": redact(url),
+        "storage": redact(url) if "://" in url else os.path.relpath(url, out),
         "factor": factor,
         "samples": samples,
         "seed": seed,

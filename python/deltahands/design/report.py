@@ -96,7 +96,10 @@ def collect(study, url: str) -> dict:
 
 def write(study, out: str, url: str) -> dict:
     """Write every output; returns pareto.json's content."""
-    content = collect(study, url)
+    # A journal under DIR is named relative to it, so that the outputs do not carry a path
+    # of the machine they were made on.
+    inside = "://" not in url and os.path.abspath(url).startswith(os.path.abspath(out) + os.sep)
+    content = collect(study, os.path.relpath(url, out) if inside else url)
     by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
     os.makedirs(os.path.join(out, "designs"), exist_ok=True)
     for e in content["front"]:
