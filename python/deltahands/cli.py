@@ -320,6 +320,12 @@ def _export(args) -> int:
     return 0
 
 
+def _design(args) -> int:
+    from .design.cli import main as design_main
+
+    return design_main(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import tasks
 
@@ -340,6 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_enjoy(sub)
     _add_export(sub)
     _add_view(sub)
+    _add_design(sub)
     return p
 
 
@@ -583,6 +590,12 @@ def _add_view(sub) -> None:
     from .viewer import add_arguments
 
     add_arguments(sub.add_parser("view", help="a live 3D view in the browser: watch, teleoperate, record demos"))
+
+
+def _add_design(sub) -> None:
+    from .design.cli import add_parser as add_design_parser
+
+    add_design_parser(sub).set_defaults(func=_design)
 
 
 def main(argv=None) -> int:
