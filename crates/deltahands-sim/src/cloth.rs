@@ -206,9 +206,8 @@ impl Cloth {
                 }
             }
         }
-        // The sweep runs row by row, which carries a correction across the whole cloth in one
-        // pass; other orders (colours, interleaved bands of rows) are up to 2.5 times faster
-        // but let a hanging cloth stretch by a third between its links (measured).
+        // The solver colours these links in this order (crate::xpbd's Colours): each grid
+        // family comes out in a few colours, solved 8 links at a time.
         let grid_dist = (0..n * n)
             .map(|k| {
                 let (di, dj) = ((k / n) as f64, (k % n) as f64);

@@ -9,8 +9,10 @@
 //!
 //! - **Substeps.** One physics step is split into substeps of about `substep` s. Each
 //!   predicts the particles under gravity and damping, solves the links (XPBD compliance
-//!   in m/N, one Gauss-Seidel sweep per pass, passes alternating direction; the "small
-//!   steps" form of XPBD, whose multipliers start at zero every substep), the
+//!   in m/N, one Gauss-Seidel sweep per pass in the body's link order, passes alternating
+//!   direction, solved 8 links at a time in colours that keep the sweep's numbers exact
+//!   ([`Colours`]; the "small steps" form of XPBD, whose multipliers start at zero every
+//!   substep), the
 //!   attachments, the tethers, the body's own contacts, then the contacts with the tips
 //!   and the table, and derives the velocities from the positions.
 //! - **Contacts.** Particles are spheres of `radius`. The table is the plane z = 0 and a
@@ -198,12 +200,12 @@ pub struct Particles {
     was_squeezed: Vec<bool>,
     /// Tips squeezing another tip at the last pinch update.
     pair_squeezed: Vec<bool>,
-    /// Scratch of a substep: per link the correction gain, per particle whether it is held.
-    gain: Vec<f32>,
+    /// Scratch of a substep: per particle whether it is held.
     held_mask: Vec<bool>,
-    /// Scratch of a substep with `pin_held`: per link the gains of its two ends.
+    /// The links in colours for the SIMD solve: derived from `links`, so not part of a
+    /// snapshot (rebuilt by the first step after a restore).
     #[serde(skip)]
-    pinned_gain: Vec<[f32; 2]>,
+    colours: Colours,
 }
 
 impl Particles {
@@ -214,14 +216,13 @@ impl Particles {
             p: x.clone(),
             x,
             inv_mass: (1.0 / mass) as f32,
-            links,
             attachments: Vec::new(),
             held_force: Vec::new(),
             was_squeezed: Vec::new(),
             pair_squeezed: Vec::new(),
-            gain: Vec::new(),
             held_mask: Vec::new(),
-            pinned_gain: Vec::new(),
+            colours: Colours::new(&links),
+            links,
         }
     }
 
@@ -285,6 +286,9 @@ impl Particles {
     ) -> u64 {
         if self.held_force.len() != tips.len() {
             self.held_force = vec![0.0; tips.len()];
+        }
+        if self.colours.len() != self.links.len() {
+            self.colours = Colours::new(&self.links);
         }
         self.update_pinches(s, tips);
         let k = (dt / s.substep).round().max(1.0) as usize;
@@ -354,8 +358,8 @@ impl Particles {
         t1: f64,
     ) {
         self.predict(s, h, g);
-        let pinned = self.prepare_gains(s, h);
-        self.solve_links(s, pinned);
+        self.prepare_gains(s, h);
+        self.solve_links(s);
         self.hold_attachments(s, m, h, tips, t1);
         self.pull_tethers(m);
         m.self_contacts(&mut self.p, &self.x, &self.held_mask);
@@ -374,17 +378,9 @@ impl Particles {
         }
     }
 
-    /// Each link's XPBD gain for this substep; with `pin_held` and something held, also
-    /// the gains with the held particles pinned (then returns true).
-    fn prepare_gains(&mut self, s: &Surface, h: f32) -> bool {
-        let w = self.inv_mass;
-        let h2 = h * h;
-        // Per link, the XPBD correction of each end is `gain * (rest / len - 1) * d`, with
-        // `gain = w / (2 w + compliance / h^2)` (computed once per substep).
-        self.gain.clear();
-        self.gain
-            .extend(self.links.iter().map(|l| w / (2.0 * w + l.compliance / h2)));
-        // With `pin_held`, a held particle has no inverse mass in the link solve.
+    /// Each link's XPBD gains for this substep, one per end: with `pin_held` a held
+    /// particle has no inverse mass in the link solve.
+    fn prepare_gains(&mut self, s: &Surface, h: f32) {
         let pinned = s.pin_held && !self.attachments.is_empty();
         if pinned {
             self.held_mask.clear();
@@ -392,56 +388,15 @@ impl Particles {
             for a in &self.attachments {
                 self.held_mask[a.particle as usize] = true;
             }
-            let held = &self.held_mask;
-            self.pinned_gain.clear();
-            self.pinned_gain.extend(self.links.iter().map(|l| {
-                let wa = if held[l.a as usize] { 0.0 } else { w };
-                let wb = if held[l.b as usize] { 0.0 } else { w };
-                let den = wa + wb + l.compliance / h2;
-                [wa / den, wb / den]
-            }));
         }
-        pinned
+        let held = if pinned { &self.held_mask[..] } else { &[] };
+        self.colours.prepare(self.inv_mass, h * h, held);
     }
 
-    /// The link constraints, `s.iterations` passes alternately forward and backward.
-    fn solve_links(&mut self, s: &Surface, pinned: bool) {
-        for it in 0..s.iterations.max(1) {
-            // Alternate the sweep direction so corrections travel both ways.
-            let p = &mut self.p;
-            let pg = &self.pinned_gain;
-            let mut solve = |(k, (l, g)): (usize, (&Link, &f32))| {
-                let (a, b) = (l.a as usize, l.b as usize);
-                let d = p[a] - p[b];
-                let len2 = d.norm_squared();
-                if len2 < 1e-18 {
-                    return;
-                }
-                let e = l.rest / len2.sqrt() - 1.0;
-                if pinned {
-                    p[a] += d * (pg[k][0] * e);
-                    p[b] -= d * (pg[k][1] * e);
-                } else {
-                    let corr = d * (g * e);
-                    p[a] += corr;
-                    p[b] -= corr;
-                }
-            };
-            if it % 2 == 0 {
-                self.links
-                    .iter()
-                    .zip(&self.gain)
-                    .enumerate()
-                    .for_each(&mut solve);
-            } else {
-                self.links
-                    .iter()
-                    .zip(&self.gain)
-                    .enumerate()
-                    .rev()
-                    .for_each(&mut solve);
-            }
-        }
+    /// The link constraints: `s.iterations` passes over the colours, alternately forward
+    /// and backward, each colour solved 8 links at a time.
+    fn solve_links(&mut self, s: &Surface) {
+        self.colours.solve(&mut self.p, s.iterations.max(1));
     }
 
     /// Attachments: stiff constraints to anchors on the moving tips, sharing each tip's
@@ -860,4 +815,236 @@ pub(crate) fn friction_correction(tan: V, pen: f32, mu: [f64; 2]) -> V {
 
 fn friction(p: &mut V, tan: V, pen: f32, mu: [f64; 2]) {
     *p -= friction_correction(tan, pen, mu);
+}
+
+/// SIMD lanes of the link solve.
+const LANES: usize = 8;
+
+/// The links in colours for a SIMD solve that is the row-by-row Gauss-Seidel sweep, exactly.
+///
+/// Two links that share no particle commute: solving one does not change what the other
+/// reads. So a sweep gives the same numbers, to the last bit, in any order that keeps the
+/// order of every two links sharing a particle. A link's colour is its level in that order
+/// (one more than the highest colour of the earlier links it shares a particle with): no
+/// two links of a colour share a particle, a forward pass solves the colours in turn and a
+/// backward pass in reverse, and within a colour the links are solved 8 SIMD lanes at a
+/// time with the scalar sweep's arithmetic. The sweep order stays the body's (the cloth's
+/// fold was tuned on its row order, and orders that converge differently cost the fold;
+/// docs/performance.md). The 20 x 20 cloth's 2,202 links make 223 colours of up to 19
+/// links; a cable's links each follow the one before, so its colours are single links,
+/// solved without lanes.
+///
+/// In chunks of 8 (a colour's last chunk padded with links of a spare particle to itself,
+/// which never move anything), the positions gathered from a struct-of-arrays copy: built
+/// from registers, the lanes do not wait on narrow stores as a gather through memory does.
+#[derive(Debug, Clone, Default)]
+struct Colours {
+    /// Colour `c` is the chunks `start[c]..start[c + 1]`.
+    start: Vec<usize>,
+    /// Per chunk, its links (the rest of its lanes padding).
+    count: Vec<u8>,
+    a: Vec<[u32; LANES]>,
+    b: Vec<[u32; LANES]>,
+    rest: Vec<[f32; LANES]>,
+    compliance: Vec<[f32; LANES]>,
+    /// Per lane, this substep's XPBD gain of each end: the correction of `a` is
+    /// `gain_a * (rest / len - 1) * d`, with `gain_a = w_a / (w_a + w_b + compliance / h^2)`.
+    gain_a: Vec<[f32; LANES]>,
+    gain_b: Vec<[f32; LANES]>,
+    /// The (inverse mass, h^2) the gains hold with nothing pinned: they change only with
+    /// the substep and the pins, so a body that pins nothing computes them once.
+    gains_for: Option<(f32, f32)>,
+    /// Links coloured (the padding not counted).
+    links: usize,
+    /// The positions in struct-of-arrays form during the solve, with the spare particle
+    /// last.
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+/// The colours are the links' (which the body compares) and scratch: two bodies equal in
+/// everything else are equal, whether or not a restore has rebuilt their colours yet.
+impl PartialEq for Colours {
+    fn eq(&self, _: &Colours) -> bool {
+        true
+    }
+}
+
+impl Colours {
+    fn new(links: &[Link]) -> Colours {
+        let n = links
+            .iter()
+            .map(|l| l.a.max(l.b) as usize + 1)
+            .max()
+            .unwrap_or(0);
+        // Per particle, one more than the colour of its latest link so far (0: none yet).
+        let mut after = vec![0usize; n];
+        let mut members: Vec<Vec<&Link>> = Vec::new();
+        for l in links {
+            let (a, b) = (l.a as usize, l.b as usize);
+            let c = after[a].max(after[b]);
+            after[a] = c + 1;
+            after[b] = c + 1;
+            if c == members.len() {
+                members.push(Vec::new());
+            }
+            members[c].push(l);
+        }
+        let spare = n as u32;
+        let mut out = Colours {
+            start: vec![0],
+            links: links.len(),
+            x: vec![0.0; n + 1],
+            y: vec![0.0; n + 1],
+            z: vec![0.0; n + 1],
+            ..Colours::default()
+        };
+        for colour in &members {
+            for chunk in colour.chunks(LANES) {
+                let (mut a, mut b) = ([spare; LANES], [spare; LANES]);
+                let (mut rest, mut compliance) = ([0.0; LANES], [0.0; LANES]);
+                for (j, l) in chunk.iter().enumerate() {
+                    (a[j], b[j], rest[j], compliance[j]) = (l.a, l.b, l.rest, l.compliance);
+                }
+                out.count.push(chunk.len() as u8);
+                out.a.push(a);
+                out.b.push(b);
+                out.rest.push(rest);
+                out.compliance.push(compliance);
+            }
+            out.start.push(out.a.len());
+        }
+        out.gain_a = vec![[0.0; LANES]; out.a.len()];
+        out.gain_b = vec![[0.0; LANES]; out.a.len()];
+        out
+    }
+
+    fn len(&self) -> usize {
+        self.links
+    }
+
+    /// The gains for a substep of `h2` s^2, particles of inverse mass `w`; `held` (empty:
+    /// none) marks the particles pinned in the solve. The spare particle has no mass.
+    fn prepare(&mut self, w: f32, h2: f32, held: &[bool]) {
+        if held.is_empty() && self.gains_for == Some((w, h2)) {
+            return;
+        }
+        self.gains_for = held.is_empty().then_some((w, h2));
+        let spare = self.x.len() - 1;
+        let inv = |i: u32| {
+            let i = i as usize;
+            if i == spare || held.get(i).copied().unwrap_or(false) {
+                0.0
+            } else {
+                w
+            }
+        };
+        // The padding keeps its zero gains.
+        for k in 0..self.a.len() {
+            for j in 0..self.count[k] as usize {
+                let (wa, wb) = (inv(self.a[k][j]), inv(self.b[k][j]));
+                let den = wa + wb + self.compliance[k][j] / h2;
+                (self.gain_a[k][j], self.gain_b[k][j]) = if den > 0.0 {
+                    (wa / den, wb / den)
+                } else {
+                    (0.0, 0.0)
+                };
+            }
+        }
+    }
+
+    /// `passes` passes over the colours, alternately forward and backward.
+    fn solve(&mut self, p: &mut [V], passes: usize) {
+        for (i, q) in p.iter().enumerate() {
+            (self.x[i], self.y[i], self.z[i]) = (q.x, q.y, q.z);
+        }
+        let nc = self.start.len() - 1;
+        for it in 0..passes {
+            for i in 0..nc {
+                let c = if it % 2 == 1 { nc - 1 - i } else { i };
+                for k in self.start[c]..self.start[c + 1] {
+                    if self.count[k] == 1 {
+                        self.solve_one(k);
+                    } else {
+                        self.solve_chunk(k);
+                    }
+                }
+            }
+        }
+        for (i, q) in p.iter_mut().enumerate() {
+            *q = V::new(self.x[i], self.y[i], self.z[i]);
+        }
+    }
+
+    /// Chunk `k`'s 8 links at once (no particle shared).
+    #[inline(always)]
+    fn solve_chunk(&mut self, k: usize) {
+        use wide::f32x8;
+        let (ia, ib) = (&self.a[k], &self.b[k]);
+        let gather =
+            |v: &[f32], i: &[u32; LANES]| f32x8::new(std::array::from_fn(|j| v[i[j] as usize]));
+        let (ax, ay, az) = (
+            gather(&self.x, ia),
+            gather(&self.y, ia),
+            gather(&self.z, ia),
+        );
+        let (bx, by, bz) = (
+            gather(&self.x, ib),
+            gather(&self.y, ib),
+            gather(&self.z, ib),
+        );
+        let (dx, dy, dz) = (ax - bx, ay - by, az - bz);
+        let len2 = dx * dx + dy * dy + dz * dz;
+        // Coincident ends (and the padding, a particle linked to itself) get no correction.
+        let degenerate = len2.simd_lt(f32x8::splat(1e-18));
+        let len = degenerate.select(f32x8::ONE, len2.sqrt());
+        let e = degenerate.select(f32x8::ZERO, f32x8::new(self.rest[k]) / len - f32x8::ONE);
+        let (sa, sb) = (
+            f32x8::new(self.gain_a[k]) * e,
+            f32x8::new(self.gain_b[k]) * e,
+        );
+        // A degenerate link leaves its ends as they are, as the scalar sweep does (adding
+        // a zero could turn a -0 into a +0).
+        let keep = |old: f32x8, new: f32x8| degenerate.select(old, new);
+        // The a ends first, then the b ends: the padding's b is its a.
+        let scatter = |v: &mut [f32], i: &[u32; LANES], val: f32x8| {
+            for (j, x) in val.to_array().into_iter().enumerate() {
+                v[i[j] as usize] = x;
+            }
+        };
+        scatter(&mut self.x, ia, keep(ax, ax + dx * sa));
+        scatter(&mut self.y, ia, keep(ay, ay + dy * sa));
+        scatter(&mut self.z, ia, keep(az, az + dz * sa));
+        scatter(&mut self.x, ib, keep(bx, bx - dx * sb));
+        scatter(&mut self.y, ib, keep(by, by - dy * sb));
+        scatter(&mut self.z, ib, keep(bz, bz - dz * sb));
+    }
+
+    /// Chunk `k`'s one link, without lanes (the same arithmetic).
+    #[inline(always)]
+    fn solve_one(&mut self, k: usize) {
+        let (a, b) = (self.a[k][0] as usize, self.b[k][0] as usize);
+        let (dx, dy, dz) = (
+            self.x[a] - self.x[b],
+            self.y[a] - self.y[b],
+            self.z[a] - self.z[b],
+        );
+        let len2 = dx * dx + dy * dy + dz * dz;
+        if len2 < 1e-18 {
+            return;
+        }
+        let e = self.rest[k][0] / len2.sqrt() - 1.0;
+        let (sa, sb) = (self.gain_a[k][0] * e, self.gain_b[k][0] * e);
+        (self.x[a], self.y[a], self.z[a]) = (
+            self.x[a] + dx * sa,
+            self.y[a] + dy * sa,
+            self.z[a] + dz * sa,
+        );
+        (self.x[b], self.y[b], self.z[b]) = (
+            self.x[b] - dx * sb,
+            self.y[b] - dy * sb,
+            self.z[b] - dz * sb,
+        );
+    }
 }
