@@ -818,7 +818,11 @@ fn friction(p: &mut V, tan: V, pen: f32, mu: [f64; 2]) {
 }
 
 /// SIMD lanes of the link solve.
-const LANES: usize = 8;
+const LANES: usize = 4;
+/// The lanes' type: 4 wide, as the portable x86-64 build (SSE2) runs 8-wide vectors in two
+/// halves anyway, and 4 wide pads the colours' last chunks less (the cloth's 2,202 links
+/// fill 2,548 lanes instead of 3,184).
+type Lanes = wide::f32x4;
 
 /// The links in colours for a SIMD solve that is the row-by-row Gauss-Seidel sweep, exactly.
 ///
@@ -980,10 +984,9 @@ impl Colours {
     /// Chunk `k`'s 8 links at once (no particle shared).
     #[inline(always)]
     fn solve_chunk(&mut self, k: usize) {
-        use wide::f32x8;
         let (ia, ib) = (&self.a[k], &self.b[k]);
         let gather =
-            |v: &[f32], i: &[u32; LANES]| f32x8::new(std::array::from_fn(|j| v[i[j] as usize]));
+            |v: &[f32], i: &[u32; LANES]| Lanes::new(std::array::from_fn(|j| v[i[j] as usize]));
         let (ax, ay, az) = (
             gather(&self.x, ia),
             gather(&self.y, ia),
@@ -997,18 +1000,18 @@ impl Colours {
         let (dx, dy, dz) = (ax - bx, ay - by, az - bz);
         let len2 = dx * dx + dy * dy + dz * dz;
         // Coincident ends (and the padding, a particle linked to itself) get no correction.
-        let degenerate = len2.simd_lt(f32x8::splat(1e-18));
-        let len = degenerate.select(f32x8::ONE, len2.sqrt());
-        let e = degenerate.select(f32x8::ZERO, f32x8::new(self.rest[k]) / len - f32x8::ONE);
+        let degenerate = len2.simd_lt(Lanes::splat(1e-18));
+        let len = degenerate.select(Lanes::ONE, len2.sqrt());
+        let e = degenerate.select(Lanes::ZERO, Lanes::new(self.rest[k]) / len - Lanes::ONE);
         let (sa, sb) = (
-            f32x8::new(self.gain_a[k]) * e,
-            f32x8::new(self.gain_b[k]) * e,
+            Lanes::new(self.gain_a[k]) * e,
+            Lanes::new(self.gain_b[k]) * e,
         );
         // A degenerate link leaves its ends as they are, as the scalar sweep does (adding
         // a zero could turn a -0 into a +0).
-        let keep = |old: f32x8, new: f32x8| degenerate.select(old, new);
+        let keep = |old: Lanes, new: Lanes| degenerate.select(old, new);
         // The a ends first, then the b ends: the padding's b is its a.
-        let scatter = |v: &mut [f32], i: &[u32; LANES], val: f32x8| {
+        let scatter = |v: &mut [f32], i: &[u32; LANES], val: Lanes| {
             for (j, x) in val.to_array().into_iter().enumerate() {
                 v[i[j] as usize] = x;
             }
