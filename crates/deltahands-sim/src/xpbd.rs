@@ -10,7 +10,7 @@
 //! - **Substeps.** One physics step is split into substeps of about `substep` s. Each
 //!   predicts the particles under gravity and damping, solves the links (XPBD compliance
 //!   in m/N, one Gauss-Seidel sweep per pass in the body's link order, passes alternating
-//!   direction, solved 8 links at a time in colours that keep the sweep's numbers exact
+//!   direction, solved 4 links at a time in colours that keep the sweep's numbers exact
 //!   ([`Colours`]; the "small steps" form of XPBD, whose multipliers start at zero every
 //!   substep), the
 //!   attachments, the tethers, the body's own contacts, then the contacts with the tips
@@ -394,7 +394,7 @@ impl Particles {
     }
 
     /// The link constraints: `s.iterations` passes over the colours, alternately forward
-    /// and backward, each colour solved 8 links at a time.
+    /// and backward, each colour solved 4 links at a time.
     fn solve_links(&mut self, s: &Surface) {
         self.colours.solve(&mut self.p, s.iterations.max(1));
     }
@@ -831,14 +831,14 @@ type Lanes = wide::f32x4;
 /// order of every two links sharing a particle. A link's colour is its level in that order
 /// (one more than the highest colour of the earlier links it shares a particle with): no
 /// two links of a colour share a particle, a forward pass solves the colours in turn and a
-/// backward pass in reverse, and within a colour the links are solved 8 SIMD lanes at a
+/// backward pass in reverse, and within a colour the links are solved 4 SIMD lanes at a
 /// time with the scalar sweep's arithmetic. The sweep order stays the body's (the cloth's
 /// fold was tuned on its row order, and orders that converge differently cost the fold;
 /// docs/performance.md). The 20 x 20 cloth's 2,202 links make 223 colours of up to 19
 /// links; a cable's links each follow the one before, so its colours are single links,
 /// solved without lanes.
 ///
-/// In chunks of 8 (a colour's last chunk padded with links of a spare particle to itself,
+/// In chunks of 4 (a colour's last chunk padded with links of a spare particle to itself,
 /// which never move anything), the positions gathered from a struct-of-arrays copy: built
 /// from registers, the lanes do not wait on narrow stores as a gather through memory does.
 #[derive(Debug, Clone, Default)]
@@ -981,7 +981,7 @@ impl Colours {
         }
     }
 
-    /// Chunk `k`'s 8 links at once (no particle shared).
+    /// Chunk `k`'s links at once (no particle shared).
     #[inline(always)]
     fn solve_chunk(&mut self, k: usize) {
         let (ia, ib) = (&self.a[k], &self.b[k]);
