@@ -372,6 +372,33 @@ impl Material for Chain<'_> {
 }
 
 impl Cable {
+    /// Whether `self` (decoded from a state) is this world's cable (`like`): the same
+    /// spec and particle counts, its sweep order a permutation, every value finite and in
+    /// bounds.
+    pub(crate) fn check_like(&self, like: &Cable, tips: usize) -> Result<(), String> {
+        let (s, t) = (&self.spec, &like.spec);
+        if s.n != t.n
+            || s.substep.to_bits() != t.substep.to_bits()
+            || s.iterations != t.iterations
+            || !crate::xpbd::spec_in_range(s)
+        {
+            return Err("its cable differs in spec from this world's".into());
+        }
+        let n = like.body.x.len();
+        let mut seen = vec![false; n];
+        if self.order.len() != n
+            || !self
+                .order
+                .iter()
+                .all(|&i| (i as usize) < n && !std::mem::replace(&mut seen[i as usize], true))
+        {
+            return Err("its cable's particle order is not a permutation".into());
+        }
+        self.body
+            .check_like(&like.body, tips)
+            .map_err(|e| format!("its cable {e}"))
+    }
+
     /// A cable through `points` (m, world): its particles, which should be about
     /// [`CableSpec::spacing`] apart (the links' rest lengths come from the spec, so a
     /// cable laid shorter or longer than its length springs back); `spec.n` is set to

@@ -161,6 +161,27 @@ impl Material for Grid<'_> {
 }
 
 impl Cloth {
+    /// Whether `self` (decoded from a state) is this world's cloth (`like`): the same
+    /// spec and rest lengths, the same particle counts, every value finite and in bounds.
+    pub(crate) fn check_like(&self, like: &Cloth, tips: usize) -> Result<(), String> {
+        let (s, t) = (&self.spec, &like.spec);
+        if s.n != t.n
+            || s.substep.to_bits() != t.substep.to_bits()
+            || s.iterations != t.iterations
+            || !crate::xpbd::spec_in_range(s)
+            || self.grid_dist.len() != like.grid_dist.len()
+            || !self
+                .grid_dist
+                .iter()
+                .all(|d| d.is_finite() && (0.0..=1.0).contains(d))
+        {
+            return Err("its cloth differs in spec from this world's".into());
+        }
+        self.body
+            .check_like(&like.body, tips)
+            .map_err(|e| format!("its cloth {e}"))
+    }
+
     /// A flat cloth centred at `centre` (m, world), turned by `yaw` (rad) about z.
     pub fn new(spec: ClothSpec, centre: Vector3<f64>, yaw: f64) -> Cloth {
         let n = spec.n.max(2);

@@ -206,7 +206,76 @@ pub struct Particles {
     pinned_gain: Vec<[f32; 2]>,
 }
 
+/// Whether every number of a deformable body's spec (decoded from a state) is finite, >= 0
+/// and at most 1e6: an episode draws its own sizes and frictions, so they are checked by
+/// range, while what sets the cost of a step (particles, substep, passes) must equal this
+/// world's.
+pub(crate) fn spec_in_range<S: Serialize>(spec: &S) -> bool {
+    fn ok(v: &serde_json::Value) -> bool {
+        match v {
+            serde_json::Value::Null => false,
+            serde_json::Value::Number(n) => n
+                .as_f64()
+                .is_some_and(|x| x.is_finite() && (0.0..=1e6).contains(&x)),
+            serde_json::Value::Array(a) => a.iter().all(ok),
+            serde_json::Value::Object(m) => m.values().all(ok),
+            _ => true,
+        }
+    }
+    serde_json::to_value(spec).is_ok_and(|v| ok(&v))
+}
+
 impl Particles {
+    /// Whether `self` (decoded from a state) has the shape of `like` (this world's body):
+    /// as many particles, links and per-tip entries, the same masses and links, held
+    /// particles and tips that exist, positions within 10 m and speeds within 100 m/s.
+    pub(crate) fn check_like(&self, like: &Particles, tips: usize) -> Result<(), String> {
+        let n = like.x.len();
+        if self.x.len() != n
+            || self.v.len() != n
+            || self.p.len() != n
+            || self.held_mask.len() != like.held_mask.len()
+            || self.gain.len() != like.gain.len()
+            || self.held_force.len() != like.held_force.len()
+            || self.was_squeezed.len() != like.was_squeezed.len()
+            || self.pair_squeezed.len() != like.pair_squeezed.len()
+            || !(self.inv_mass.is_finite() && self.inv_mass > 0.0)
+        {
+            return Err(format!(
+                "has another number of particles than this world's ({n})"
+            ));
+        }
+        let same_links = self.links.len() == like.links.len()
+            && self.links.iter().zip(&like.links).all(|(a, b)| {
+                a.a == b.a
+                    && a.b == b.b
+                    && a.rest.is_finite()
+                    && (0.0..=1.0).contains(&a.rest)
+                    && a.compliance.is_finite()
+                    && a.compliance >= 0.0
+            });
+        if !same_links {
+            return Err("has other links than this world's".into());
+        }
+        if self.attachments.len() > n
+            || !self.attachments.iter().all(|a| {
+                (a.particle as usize) < n
+                    && a.tip < tips
+                    && a.offset.iter().all(|x| x.is_finite() && x.abs() <= 1.0)
+            })
+        {
+            return Err("holds a particle or tip that does not exist".into());
+        }
+        let within = |v: &[V], bound: f32| {
+            v.iter()
+                .all(|q| q.iter().all(|x| x.is_finite()) && q.norm() <= bound)
+        };
+        if !within(&self.x, 10.0) || !within(&self.p, 10.0) || !within(&self.v, 100.0) {
+            return Err("has a particle beyond 10 m or faster than 100 m/s".into());
+        }
+        Ok(())
+    }
+
     /// Particles at `x` (m, world) at rest, each of mass `mass` (kg), joined by `links`.
     pub(crate) fn new(x: Vec<V>, mass: f64, links: Vec<Link>) -> Particles {
         Particles {

@@ -210,6 +210,13 @@ impl Task for CapTask {
     const NAME: &'static str = "cap";
     const ID: &'static str = "DeltaHands/CapTwist-v0";
 
+    fn check_state(&self, d: &Self) -> std::result::Result<(), String> {
+        if !(d.cap_radius > 0.0 && d.cap_radius <= 0.1) {
+            return Err("its cap radius is out of bounds".into());
+        }
+        Ok(())
+    }
+
     fn check(cfg: &CapConfig, p: &mut Vec<Problem>) {
         let t = &cfg.task;
         check_range(p, "static_torque", t.static_torque, 0.0, 1.0);

@@ -285,6 +285,18 @@ impl Task for ClothTask {
     const NAME: &'static str = "cloth";
     const ID: &'static str = "DeltaHands/ClothFold-v0";
 
+    fn check_state(&self, d: &Self) -> std::result::Result<(), String> {
+        let n = self.rest.len();
+        if d.mirror.len() != self.mirror.len()
+            || d.rest.len() != n
+            || d.mirror.iter().any(|&j| j >= n)
+            || d.rest.iter().any(|x| x.norm() > 10.0)
+        {
+            return Err("its fold's particles are not this cloth's".into());
+        }
+        Ok(())
+    }
+
     fn check(cfg: &ClothConfig, p: &mut Vec<Problem>) {
         let t = &cfg.task;
         check_range(p, "side", t.side, 0.02, 0.2);

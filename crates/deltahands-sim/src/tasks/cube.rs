@@ -164,6 +164,15 @@ impl Task for CubeTask {
     const NAME: &'static str = "cube";
     const ID: &'static str = "DeltaHands/CubeReposition-v0";
 
+    fn check_state(&self, d: &Self) -> std::result::Result<(), String> {
+        let within = |v: &Vector3<f64>| v.norm() <= 10.0;
+        if !(d.cube_half > 0.0 && d.cube_half <= 0.1 && within(&d.goal_pos) && within(&d.start_pos))
+        {
+            return Err("its cube or goal is out of bounds".into());
+        }
+        Ok(())
+    }
+
     fn check(cfg: &CubeConfig, p: &mut Vec<Problem>) {
         let t = &cfg.task;
         let range = |p: &mut Vec<Problem>, name: &str, r: [f64; 2], lo: f64| {

@@ -81,6 +81,28 @@ impl Driver {
         }
     }
 
+    /// Whether `s` (decoded from bytes) fits this driver: as many targets and previous
+    /// actions, each finite within 1 m (actions within [-1, 1]), the palm's poses finite
+    /// within 10 m.
+    pub fn check_state(&self, s: &DriverState) -> std::result::Result<(), String> {
+        let pose_ok = |p: &Isometry3<f64>| {
+            p.translation.vector.iter().all(|x| x.is_finite())
+                && p.translation.vector.norm() <= 10.0
+                && p.rotation.coords.iter().all(|x| x.is_finite())
+                && (p.rotation.coords.norm() - 1.0).abs() <= 1e-3
+        };
+        if s.target.len() != self.target.len()
+            || s.prev_act.len() != self.prev_act.len()
+            || !s.target.iter().all(|x| x.is_finite() && x.abs() <= 1.0)
+            || !s.prev_act.iter().all(|x| x.is_finite() && x.abs() <= 1.0)
+            || !pose_ok(&s.palm_home)
+            || !pose_ok(&s.wrist_pose)
+        {
+            return Err("its controller targets are not this env's or not finite in bounds".into());
+        }
+        Ok(())
+    }
+
     /// Restore a state taken from a driver of the same config.
     pub fn set_state(&mut self, s: DriverState) {
         self.target = s.target;

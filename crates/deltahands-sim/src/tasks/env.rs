@@ -145,15 +145,52 @@ impl<T: Task> TaskEnv<T> {
     /// Restore a state from [`TaskEnv::get_state`] of an env of the same task, hand and
     /// config, and write its observation into `obs`. A state of another env is refused
     /// with an error naming what differs, and this env is left as it was.
+    ///
+    /// The bytes are untrusted: a state that fails its checksum or its validation (sizes,
+    /// handles, finite values within physical bounds, an observation that is finite) is
+    /// refused with an argument error on `state`, and this env is left as it was.
     pub fn set_state(&mut self, bytes: &[u8], obs: &mut [f32]) -> Result<()> {
+        let refused = |m: String| Error::argument("state", format!("invalid env state: {m}"));
         let p = super::state::decode::<T>(&self.cx.cfg, bytes)?;
-        self.cx.world.restore(&p.world);
-        self.cx.driver.set_state(p.driver);
-        self.task = p.task;
-        self.rng = p.rng;
-        self.steps = p.steps;
+        let checked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.cx.world.check_snapshot(&p.world)?;
+            self.cx.driver.check_state(&p.driver)?;
+            self.task.check_state(&p.task)?;
+            if self.cx.world.trial_steps(&p.world, 2 * self.physics_steps) {
+                Ok(())
+            } else {
+                Err("its contact graph is malformed".to_string())
+            }
+        }));
+        match checked {
+            Ok(Ok(())) => {}
+            Ok(Err(m)) => return Err(refused(m)),
+            Err(_) => return Err(refused("its broad phase or shapes are malformed".into())),
+        }
+        let backup = self.get_state();
+        let steps = p.steps;
+        let applied = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.cx.world.restore(&p.world);
+            self.cx.driver.set_state(p.driver);
+            self.task = p.task;
+            self.rng = p.rng;
+            self.steps = steps;
+            self.write_obs(obs);
+            obs.iter().all(|v| v.is_finite())
+        }));
+        if applied.unwrap_or(false) {
+            return Ok(());
+        }
+        // Put this env back as it was: its own state decodes (it was just encoded).
+        let q =
+            super::state::decode::<T>(&self.cx.cfg, &backup).expect("an env's own state decodes");
+        self.cx.world.restore(&q.world);
+        self.cx.driver.set_state(q.driver);
+        self.task = q.task;
+        self.rng = q.rng;
+        self.steps = q.steps;
         self.write_obs(obs);
-        Ok(())
+        Err(refused("its observation is not finite".into()))
     }
 
     /// Reseed the env's own generator (env i of a batch gets `seed + i`).

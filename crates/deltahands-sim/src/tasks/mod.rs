@@ -18,6 +18,7 @@ pub mod env;
 pub mod obs;
 pub mod registry;
 pub mod report;
+pub mod scan;
 pub mod state;
 
 use deltahands_core::{Hand, Problem, Result};
@@ -152,6 +153,11 @@ pub trait Task: Sized + Send + Serialize + DeserializeOwned + 'static {
     /// Start an episode in a world restored to its base: draw the episode's parameters
     /// from `rng` and place everything (palm through `cx.driver.place_palm`).
     fn reset(&mut self, cx: &mut Cx<Self::Params>, rng: &mut Pcg64);
+    /// Whether a task state decoded from bytes (the floats already scanned) fits this
+    /// env (`self` is the env's own): its lists of the env's sizes, its indices in range.
+    fn check_state(&self, _decoded: &Self) -> std::result::Result<(), String> {
+        Ok(())
+    }
     /// Score a step whose physics succeeded.
     fn score(&mut self, cx: &Cx<Self::Params>) -> Score<Self::Info>;
     /// Write the terms of `part`, in [`Task::terms`] order.

@@ -4,6 +4,13 @@
 //! versioned bytes (postcard). Restoring it into an env of the same task, hand and config
 //! continues bit for bit as the original would; restoring into another raises an error
 //! that names what differs. The time limit is the restoring env's own.
+//!
+//! A state is untrusted input (a pickle, a checkpoint, `reset(options={"state": ...})`):
+//! its bytes end with a checksum of all before it (FNV-1a, 64 bits: it catches corruption,
+//! it authenticates nothing), nothing may follow the body, and the decoded values are
+//! validated before anything of the env changes ([`decode`]: sizes and handles those of
+//! the env's own world, every float finite and bounded, poses and speeds within physical
+//! bounds, the broad phase's tree well formed).
 
 use deltahands_core::{Error, Result};
 use rand_pcg::Pcg64;
@@ -11,12 +18,39 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value as Json;
 
 use super::driver::DriverState;
+use super::scan::scan;
 use super::{Task, TaskConfig};
 use crate::world::Snapshot;
 
 /// The format of the bytes; bumped whenever what they hold changes (3: the world's extra
-/// bodies as one list, the thread's handles in it).
-pub const STATE_VERSION: u32 = 3;
+/// bodies as one list, the thread's handles in it; 4: a checksum at the end).
+pub const STATE_VERSION: u32 = 4;
+/// The largest state accepted, bytes (a cloth's is about 0.3 MB).
+pub const MAX_STATE_BYTES: usize = 16 << 20;
+/// Bytes of the checksum at the end of a state.
+const CHECKSUM_BYTES: usize = 8;
+/// Every float of a decoded state is at most this in magnitude.
+const FLOAT_LIMIT: f64 = 1.0e9;
+
+/// FNV-1a, 64 bits: a checksum of the bytes (against corruption, not forgery).
+pub fn checksum(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// Replace the checksum at the end of `bytes` by that of what precedes it (the fuzz tests'
+/// crafted states, which must get past the checksum to reach the validation).
+pub fn reseal(bytes: &mut [u8]) {
+    if bytes.len() >= CHECKSUM_BYTES {
+        let n = bytes.len() - CHECKSUM_BYTES;
+        let c = checksum(&bytes[..n]).to_le_bytes();
+        bytes[n..].copy_from_slice(&c);
+    }
+}
 const MAGIC: [u8; 4] = *b"DHST";
 
 /// What a state was taken from, checked before the rest is read.
@@ -41,7 +75,7 @@ struct Body<'a, T> {
 }
 
 /// The parts of a decoded state.
-#[derive(Deserialize)]
+#[derive(Serialize, Deserialize)]
 pub struct Parts<T> {
     pub world: Snapshot,
     pub driver: DriverState,
@@ -87,6 +121,8 @@ pub fn encode<T: Task>(
         steps,
     };
     out.extend(postcard::to_stdvec(&body).expect("an env state serialises"));
+    let c = checksum(&out);
+    out.extend(c.to_le_bytes());
     out
 }
 
@@ -121,6 +157,12 @@ fn differences(a: &Json, b: &Json, path: &str, out: &mut Vec<String>, limit: usi
 /// Decode a state for an env of `cfg`, refusing one of another task, hand, config or
 /// format version with an error naming what differs.
 pub fn decode<T: Task>(cfg: &TaskConfig<T::Params>, bytes: &[u8]) -> Result<Parts<T>> {
+    if bytes.len() > MAX_STATE_BYTES {
+        return Err(bad(format!(
+            "{} bytes, more than the largest accepted ({MAX_STATE_BYTES})",
+            bytes.len()
+        )));
+    }
     let (h, rest): (Header, &[u8]) =
         postcard::take_from_bytes(bytes).map_err(|_| bad("not a DeltaHands env state"))?;
     if h.magic != MAGIC {
@@ -162,5 +204,30 @@ pub fn decode<T: Task>(cfg: &TaskConfig<T::Params>, bytes: &[u8]) -> Result<Part
             d.join(", ")
         )));
     }
-    postcard::from_bytes(rest).map_err(|e| bad(format!("corrupt env state ({e})")))
+    if rest.len() < CHECKSUM_BYTES {
+        return Err(bad("corrupt env state (too short)"));
+    }
+    let n = bytes.len() - CHECKSUM_BYTES;
+    let stored = u64::from_le_bytes(bytes[n..].try_into().expect("8 bytes"));
+    if checksum(&bytes[..n]) != stored {
+        return Err(bad(
+            "corrupt env state (checksum mismatch: the bytes were changed or cut)",
+        ));
+    }
+    let body = &rest[..rest.len() - CHECKSUM_BYTES];
+    let (parts, junk): (Parts<T>, &[u8]) =
+        postcard::take_from_bytes(body).map_err(|e| bad(format!("corrupt env state ({e})")))?;
+    if !junk.is_empty() {
+        return Err(bad(format!(
+            "corrupt env state ({} bytes after its end)",
+            junk.len()
+        )));
+    }
+    let s = scan(&parts, FLOAT_LIMIT);
+    if let Some(v) = s.bad {
+        return Err(bad(format!(
+            "invalid env state: holds the number {v} (every number must be finite and at most {FLOAT_LIMIT:e} in magnitude)"
+        )));
+    }
+    Ok(parts)
 }

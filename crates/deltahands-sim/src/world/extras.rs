@@ -146,6 +146,23 @@ impl Extras {
             self.0.insert(at, b.into_extra());
         }
     }
+    /// Whether `self` (decoded from a state) holds the same kinds of body as `like` (this
+    /// world's), each of the same spec and size with finite values in bounds.
+    pub fn check_like(&self, like: &Extras, tips: usize) -> Result<(), String> {
+        if self.0.len() != like.0.len() {
+            return Err("holds other extra bodies than this world".into());
+        }
+        for (a, b) in self.0.iter().zip(&like.0) {
+            match (a, b) {
+                (Extra::Thread(a), Extra::Thread(b)) => a.check_like(b)?,
+                (Extra::Cloth(a), Extra::Cloth(b)) => a.check_like(b, tips)?,
+                (Extra::Cable(a), Extra::Cable(b)) => a.check_like(b, tips)?,
+                #[allow(unreachable_patterns)]
+                _ => return Err("holds other extra bodies than this world".into()),
+            }
+        }
+        Ok(())
+    }
     pub fn iter(&self) -> impl Iterator<Item = &dyn ExtraBody> {
         self.0.iter().map(Extra::body)
     }

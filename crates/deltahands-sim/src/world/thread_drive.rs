@@ -108,6 +108,24 @@ impl ExtraBody for ScrewThread {
 }
 
 impl ScrewThread {
+    /// Whether `self` (decoded from a state) is this world's thread (`like`): the same
+    /// objects, bodies and joints, and a valid spec (an episode draws its own sizes; the
+    /// floats are scanned by the state's decoder).
+    pub(crate) fn check_like(&self, like: &ScrewThread) -> Result<(), String> {
+        let (a, b) = (&self.handles, &like.handles);
+        let (s, t) = (&self.state.spec, &like.state.spec);
+        if s.cap != t.cap
+            || s.bottle != t.bottle
+            || !s.problems(s.cap.max(s.bottle) + 1).is_empty()
+            || a.nut != b.nut
+            || a.lock != b.lock
+            || a.neck != b.neck
+        {
+            return Err("its screw thread differs from this world's".into());
+        }
+        Ok(())
+    }
+
     /// Before a step: lock the cap on the helix at its commanded angle, moved by the
     /// friction law.
     fn drive(&mut self, w: &mut World) {

@@ -273,6 +273,13 @@ impl Task for CableTask {
     const NAME: &'static str = "cable";
     const ID: &'static str = "DeltaHands/CableArrange-v0";
 
+    fn check_state(&self, d: &Self) -> std::result::Result<(), String> {
+        if d.goal.len() != self.goal.len() || d.goal.iter().any(|x| x.norm() > 10.0) {
+            return Err("its goal curve is not this cable's".into());
+        }
+        Ok(())
+    }
+
     fn check(cfg: &CableConfig, p: &mut Vec<Problem>) {
         let t = &cfg.task;
         check_ranges(&t.ranges, p);

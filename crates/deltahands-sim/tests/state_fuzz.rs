@@ -1,0 +1,215 @@
+//! A fixed-seed fuzzer of the state decoder: valid states of every task, mutated (bytes
+//! flipped, bad numbers spliced in, cut, junk appended, chunks repeated), half of them
+//! resealed with a fresh checksum so that they reach the validation behind it. Every
+//! mutated state must be refused with an error on `state` (and leave the env as it was)
+//! or be restored and step with finite observations and rewards: no panic, no crash.
+//!
+//! `DH_FUZZ_STATES` sets the cases per task (CI: 2,000; the long mode of
+//! docs/reliability.md: 100,000); `DH_FUZZ_SEED` the seed.
+
+use deltahands_core::preset_hand;
+use deltahands_sim::tasks::registry::TASKS;
+use deltahands_sim::tasks::state::reseal;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde_json::json;
+
+const BAD_F32: [f32; 7] = [
+    f32::NAN,
+    f32::INFINITY,
+    f32::NEG_INFINITY,
+    1e30,
+    -1e30,
+    3.4e38,
+    1e-45,
+];
+const BAD_F64: [f64; 6] = [
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    1e300,
+    -1e300,
+    1e9,
+];
+
+fn mutate(rng: &mut Pcg64, s: &[u8]) -> Vec<u8> {
+    let mut b = s.to_vec();
+    for _ in 0..rng.random_range(1..=3) {
+        if b.is_empty() {
+            break;
+        }
+        let at = rng.random_range(0..b.len());
+        match rng.random_range(0..8) {
+            0 => b[at] ^= 1 << rng.random_range(0..8),
+            1 => b[at] = rng.random(),
+            2 => {
+                let v = BAD_F32[rng.random_range(0..BAD_F32.len())].to_le_bytes();
+                let end = (at + 4).min(b.len());
+                b[at..end].copy_from_slice(&v[..end - at]);
+            }
+            3 => {
+                let v = BAD_F64[rng.random_range(0..BAD_F64.len())].to_le_bytes();
+                let end = (at + 8).min(b.len());
+                b[at..end].copy_from_slice(&v[..end - at]);
+            }
+            4 => b.truncate(at),
+            5 => b.extend((0..rng.random_range(1..64)).map(|_| rng.random::<u8>())),
+            6 => {
+                // A varint of the largest length: a huge allocation if trusted.
+                let end = (at + 5).min(b.len());
+                for x in &mut b[at..end] {
+                    *x = 0xff;
+                }
+            }
+            _ => {
+                let len = rng.random_range(1..64).min(b.len() - at);
+                let chunk = b[at..at + len].to_vec();
+                let to = rng.random_range(0..b.len());
+                b.splice(to..to, chunk);
+            }
+        }
+    }
+    if rng.random_bool(0.5) {
+        reseal(&mut b);
+    }
+    b
+}
+
+#[derive(Default, Debug)]
+struct Tally {
+    cases: usize,
+    refused: usize,
+    restored: usize,
+    panics: usize,
+    non_finite: usize,
+    physics_errors: usize,
+}
+
+fn fuzz_task(k: usize, cases: usize, seed: u64) -> Tally {
+    let t = &TASKS[k];
+    let h = preset_hand("paper-9").unwrap();
+    let mut env = (t.build)(h.clone(), 1, 1, &json!(null), &json!(null)).unwrap();
+    env.reset(Some(3));
+    let dim = env.act_dim();
+    let mut rng = Pcg64::seed_from_u64(seed ^ (k as u64).wrapping_mul(0x9e37_79b9));
+    // Valid states at a few points of an episode.
+    let mut valid = vec![env.get_state(0)];
+    for i in 0..12 {
+        let a: Vec<f32> = (0..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+        env.step(&a);
+        if i % 4 == 3 {
+            valid.push(env.get_state(0));
+        }
+    }
+    let mut tally = Tally::default();
+    for _ in 0..cases {
+        tally.cases += 1;
+        let base = &valid[rng.random_range(0..valid.len())];
+        let bytes = mutate(&mut rng, base);
+        let before = env.get_state(0);
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| env.set_state(0, &bytes)));
+        match r {
+            Err(_) => {
+                tally.panics += 1;
+                env = (t.build)(h.clone(), 1, 1, &json!(null), &json!(null)).unwrap();
+                env.reset(Some(3));
+            }
+            Ok(Err(e)) => {
+                tally.refused += 1;
+                let m = e.to_string();
+                assert!(m.contains("state"), "{}: {m}", t.name);
+                assert!(
+                    env.get_state(0) == before,
+                    "{}: a refused state changed the env ({m})",
+                    t.name
+                );
+            }
+            Ok(Ok(obs)) => {
+                tally.restored += 1;
+                if !obs.iter().all(|v| v.is_finite()) {
+                    tally.non_finite += 1;
+                }
+                for _ in 0..3 {
+                    let a: Vec<f32> = (0..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+                    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| env.step(&a))) {
+                        Err(_) => {
+                            tally.panics += 1;
+                            env = (t.build)(h.clone(), 1, 1, &json!(null), &json!(null)).unwrap();
+                            env.reset(Some(3));
+                            break;
+                        }
+                        Ok(s) => {
+                            if !(s.obs.iter().all(|v| v.is_finite())
+                                && s.reward.iter().all(|v| v.is_finite()))
+                            {
+                                tally.non_finite += 1;
+                            }
+                            if s.flags[1][0] {
+                                tally.physics_errors += 1;
+                            }
+                        }
+                    }
+                }
+                // Back to a valid state for the next case.
+                env.set_state(0, base).unwrap();
+            }
+        }
+    }
+    tally
+}
+
+#[test]
+fn mutated_states_are_refused_or_step_finitely_on_every_task() {
+    let cases: usize = std::env::var("DH_FUZZ_STATES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2000);
+    let seed: u64 = std::env::var("DH_FUZZ_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    let mut failed = Vec::new();
+    for k in 0..TASKS.len() {
+        let start = std::time::Instant::now();
+        let t = fuzz_task(k, cases, seed);
+        eprintln!(
+            "state fuzz {}: {t:?} in {:.1} s",
+            TASKS[k].name,
+            start.elapsed().as_secs_f64()
+        );
+        if t.panics > 0 || t.non_finite > 0 {
+            failed.push(format!("{}: {t:?}", TASKS[k].name));
+        }
+    }
+    assert!(failed.is_empty(), "{failed:?}");
+}
+
+#[test]
+fn a_state_with_trailing_bytes_or_a_changed_byte_is_refused() {
+    for t in TASKS {
+        let mut env = (t.build)(
+            preset_hand("paper-9").unwrap(),
+            1,
+            1,
+            &json!(null),
+            &json!(null),
+        )
+        .unwrap();
+        env.reset(Some(1));
+        let s = env.get_state(0);
+        let mut longer = s.clone();
+        longer.push(0);
+        let e = env.set_state(0, &longer).unwrap_err().to_string();
+        assert!(e.contains("checksum"), "{e}");
+        reseal(&mut longer);
+        // Resealed, the junk byte sits before the checksum: refused as bytes after the end.
+        let e = env.set_state(0, &longer).unwrap_err().to_string();
+        assert!(e.contains("after its end"), "{e}");
+        let mut changed = s.clone();
+        let n = changed.len();
+        changed[n / 2] ^= 0x10;
+        let e = env.set_state(0, &changed).unwrap_err().to_string();
+        assert!(e.contains("checksum"), "{e}");
+        env.set_state(0, &s).unwrap();
+    }
+}
