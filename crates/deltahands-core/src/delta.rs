@@ -96,11 +96,12 @@ impl DeltaGeometry {
             ("link_length", self.link_length),
             ("stroke", self.stroke),
         ];
+        let (lo, hi) = crate::hand::LENGTH_RANGE;
         for (name, v) in fields {
-            if !v.is_finite() || v <= 0.0 {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
                 out.push(Problem::new(
                     format!("{prefix}.{name}"),
-                    format!("must be a finite length > 0 m, got {v}"),
+                    format!("must be a finite length in [{lo}, {hi}] m, got {v}"),
                 ));
             }
         }

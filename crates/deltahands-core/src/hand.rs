@@ -17,6 +17,62 @@ use crate::delta::{DeltaGeometry, IkSolution};
 use crate::error::{Error, Problem, Result};
 
 pub const MAX_FINGERS: usize = 6;
+/// The largest hand TOML accepted, bytes (a six-finger hand with overrides is about 2 kB).
+pub const MAX_TOML_BYTES: usize = 64 * 1024;
+/// The range of every length of a hand spec, m: a finger's `base_radius`, `ee_radius`,
+/// `link_length` and `stroke` ([`crate::delta::DeltaGeometry::problems`]), the tip's
+/// radius and each offset component (in magnitude), `layout.radius` and
+/// `layout.coupling_link_length`.
+pub const LENGTH_RANGE: (f64, f64) = (1e-4, 0.5);
+/// The mount's position components lie within this distance, m; its angles within 2 pi
+/// times this many turns.
+pub const MOUNT_RANGE: f64 = 10.0;
+/// The largest `layout.radius`, m (the paper's hands: 0.035; the tasks' worlds end an
+/// episode at a body 0.5 m from its place).
+pub const LAYOUT_RADIUS_MAX: f64 = 0.15;
+
+/// The field names of a hand TOML (an error may name these, never other text of the file).
+const FIELD_NAMES: &[&str] = &[
+    "name",
+    "num_actuators",
+    "geometry",
+    "base_radius",
+    "ee_radius",
+    "link_length",
+    "stroke",
+    "tip",
+    "radius",
+    "offset",
+    "layout",
+    "coupling_link_length",
+    "mount",
+    "position",
+    "rpy",
+    "fingers",
+    "angle",
+    "actuators",
+];
+
+/// A TOML error as line, column and message, never the text it came from (a hand path
+/// may name any file).
+fn toml_error(e: &toml::de::Error, text: &str) -> Error {
+    let at = e.span().map(|s| {
+        let before = &text[..s.start.min(text.len())];
+        let line = before.matches('\n').count() + 1;
+        let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        // The key of that line, only if it is one of the spec's own field names.
+        let key = text[before.len() - before.rsplit('\n').next().map_or(0, str::len)..]
+            .split(['=', '\n'])
+            .next()
+            .map(str::trim)
+            .filter(|k| FIELD_NAMES.contains(k));
+        match key {
+            Some(k) => format!("line {line}, column {col} (field `{k}`): "),
+            None => format!("line {line}, column {col}: "),
+        }
+    });
+    Error::Toml(format!("{}{}", at.unwrap_or_default(), e.message().trim()))
+}
 
 /// The TPU fingertip on the platform.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -109,8 +165,25 @@ pub struct HandSpec {
 }
 
 impl HandSpec {
+    /// Parse a hand TOML: at most [`MAX_TOML_BYTES`], every array of its exact length.
     pub fn from_toml(text: &str) -> Result<HandSpec> {
-        toml::from_str(text).map_err(|e| Error::Toml(e.to_string()))
+        if text.len() > MAX_TOML_BYTES {
+            return Err(Error::Toml(format!(
+                "the hand TOML is {} bytes, more than the largest accepted ({MAX_TOML_BYTES})",
+                text.len()
+            )));
+        }
+        let table: toml::Table = toml::from_str(text).map_err(|e| toml_error(&e, text))?;
+        check_array_lengths(&toml::Value::Table(table.clone()), "")?;
+        if let Some(toml::Value::Array(f)) = table.get("fingers") {
+            if f.len() > MAX_FINGERS {
+                return Err(Error::Config(vec![Problem::new(
+                    "fingers",
+                    format!("a hand has 1 to {MAX_FINGERS} fingers, got {}", f.len()),
+                )]));
+            }
+        }
+        toml::from_str(text).map_err(|e| toml_error(&e, text))
     }
 
     pub fn to_toml(&self) -> String {
@@ -123,6 +196,10 @@ impl HandSpec {
     pub fn problems(&self) -> Vec<Problem> {
         let mut out = Vec::new();
         self.count_problems(&mut out);
+        if !out.is_empty() {
+            // Nothing else is looked at (a huge count would allocate or repeat per pair).
+            return out;
+        }
         out.extend(self.geometry.problems("geometry"));
         self.tip_layout_mount_problems(&mut out);
         self.finger_problems(&mut out);
@@ -166,44 +243,60 @@ impl HandSpec {
 
     /// The tip's radius and offset, the layout's lengths and the mount.
     fn tip_layout_mount_problems(&self, out: &mut Vec<Problem>) {
+        let (lo, hi) = LENGTH_RANGE;
         let tip_fields = [("tip.radius", self.tip.radius)];
         for (f, v) in tip_fields {
-            if !v.is_finite() || v <= 0.0 {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
                 out.push(Problem::new(
                     f,
-                    format!("must be a finite length > 0 m, got {v}"),
+                    format!("must be a finite length in [{lo}, {hi}] m, got {v}"),
                 ));
             }
         }
-        if self.tip.offset.iter().any(|v| !v.is_finite()) {
+        if self
+            .tip
+            .offset
+            .iter()
+            .any(|v| !(v.is_finite() && v.abs() <= hi))
+        {
             out.push(Problem::new(
                 "tip.offset",
-                "must be three finite lengths in m",
+                format!("must be three finite lengths of at most {hi} m in magnitude"),
             ));
         }
-        if !self.layout.radius.is_finite() || self.layout.radius < 0.0 {
-            out.push(Problem::new(
-                "layout.radius",
-                format!("must be a finite length >= 0 m, got {}", self.layout.radius),
-            ));
-        }
-        if !self.layout.coupling_link_length.is_finite() || self.layout.coupling_link_length < 0.0 {
-            out.push(Problem::new(
+        for (f, v, hi) in [
+            ("layout.radius", self.layout.radius, LAYOUT_RADIUS_MAX),
+            (
                 "layout.coupling_link_length",
-                format!(
-                    "must be a finite length >= 0 m, got {}",
-                    self.layout.coupling_link_length
-                ),
-            ));
+                self.layout.coupling_link_length,
+                hi,
+            ),
+        ] {
+            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+                out.push(Problem::new(
+                    f,
+                    format!("must be a finite length in [0, {hi}] m, got {v}"),
+                ));
+            }
         }
+        let turns = MOUNT_RANGE * std::f64::consts::TAU;
         if self
             .mount
             .position
             .iter()
-            .chain(self.mount.rpy.iter())
-            .any(|v| !v.is_finite())
+            .any(|v| !(v.is_finite() && v.abs() <= MOUNT_RANGE))
+            || self
+                .mount
+                .rpy
+                .iter()
+                .any(|v| !(v.is_finite() && v.abs() <= turns))
         {
-            out.push(Problem::new("mount", "position and rpy must be finite"));
+            out.push(Problem::new(
+                "mount",
+                format!(
+                    "position must be finite within {MOUNT_RANGE} m and rpy finite within {turns:.1} rad"
+                ),
+            ));
         }
     }
 
@@ -211,10 +304,10 @@ impl HandSpec {
     fn finger_problems(&self, out: &mut Vec<Problem>) {
         let mut used = vec![false; self.num_actuators];
         for (k, f) in self.fingers.iter().enumerate() {
-            if !f.angle.is_finite() {
+            if !(f.angle.is_finite() && f.angle.abs() <= 100.0) {
                 out.push(Problem::new(
                     format!("fingers[{k}].angle"),
-                    "must be finite (rad)",
+                    "must be finite and at most 100 rad in magnitude",
                 ));
             }
             for (leg, &a) in f.actuators.iter().enumerate() {
@@ -533,4 +626,37 @@ impl Hand {
             *o = acc.clamp(0.0, self.actuator_stroke[j]);
         }
     }
+}
+
+/// Every array of a hand TOML has its exact length (3: `tip.offset`, `mount.position`,
+/// `mount.rpy`, `fingers[k].actuators`): a longer or shorter one is an error naming it,
+/// never cut.
+fn check_array_lengths(v: &toml::Value, path: &str) -> Result<()> {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                check_array_lengths(x, &p)?;
+            }
+        }
+        toml::Value::Array(a) if path == "fingers" => {
+            for (i, x) in a.iter().enumerate() {
+                check_array_lengths(x, &format!("fingers[{i}]"))?;
+            }
+        }
+        toml::Value::Array(a) => {
+            if a.len() != 3 {
+                return Err(Error::Config(vec![Problem::new(
+                    path,
+                    format!("must have exactly 3 elements, got {}", a.len()),
+                )]));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
 }

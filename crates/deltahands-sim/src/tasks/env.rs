@@ -49,6 +49,11 @@ pub fn layout<T: Task>(cfg: &TaskConfig<T::Params>) -> Vec<Term> {
 
 /// Every problem of a config, common part and task's.
 pub fn check<T: Task>(cfg: &TaskConfig<T::Params>) -> Result<()> {
+    // Ranges first: nothing else (the task's own checks included) sees an absurd number.
+    let p = super::bounds::problems(&cfg.to_value());
+    if !p.is_empty() {
+        return Err(Error::Config(p));
+    }
     let mut p = Vec::new();
     cfg.check_common(&mut p);
     T::check(cfg, &mut p);

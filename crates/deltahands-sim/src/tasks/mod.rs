@@ -8,6 +8,7 @@
 //! that is the same for every task (the hand's action and observation terms, the time
 //! limit, physics errors, the action penalty) lives in [`env`].
 
+pub mod bounds;
 pub mod cable;
 pub mod cap;
 pub mod cloth;
