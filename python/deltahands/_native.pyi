@@ -29,7 +29,12 @@ class HandSpec:
         """The preset names (`paper-12`, `paper-9`, `paper-5`, ...)."""
     @staticmethod
     def from_toml(source: str | PathLike[str]) -> HandSpec:
-        """From TOML text or from the path of a TOML file (str or os.PathLike)."""
+        """From the path of a TOML file (str or os.PathLike: a regular file of at most 64 kB),
+        or, for compatibility, TOML text: a str that contains a newline. A str without one is
+        always a path (`HandSpec.from_toml_str` takes text)."""
+    @staticmethod
+    def from_toml_str(text: str) -> HandSpec:
+        """From TOML text (never read as a path; at most 64 kB)."""
     def to_toml(self) -> str:
         """The spec as TOML text (`HandSpec.from_toml` reads it back)."""
     def to_mjcf(self, base: str = ...) -> str:

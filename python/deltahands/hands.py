@@ -33,12 +33,20 @@ def hand_label(hand) -> str:
 
 
 def resolve_hand(hand) -> HandSpec:
-    """A ``HandSpec`` from a spec, a preset name, TOML text, or the path of a TOML file."""
+    """A ``HandSpec`` from a spec, a preset name, TOML text, or the path of a TOML file.
+
+    A ``HandSpec`` is used as it is; an ``os.PathLike`` is a path; a str that contains a newline
+    is TOML text; a str that ends in ``.toml`` or names an existing file is a path (a regular
+    file of at most 64 kB); any other str is a preset name. A str is never read as TOML text
+    because of an ``=`` (``HandSpec.from_toml_str`` takes one-line TOML text).
+    """
     if isinstance(hand, HandSpec):
         return hand
-    if isinstance(hand, os.PathLike) or (
-        isinstance(hand, str) and (hand.endswith(".toml") or "\n" in hand or "=" in hand)
-    ):
+    if isinstance(hand, os.PathLike):
+        return HandSpec.from_toml(hand)
+    if isinstance(hand, str) and "\n" in hand:
+        return HandSpec.from_toml_str(hand)
+    if isinstance(hand, str) and (hand.endswith(".toml") or os.path.lexists(hand)):
         return HandSpec.from_toml(hand)
     if isinstance(hand, str):
         return HandSpec.preset(hand)

@@ -49,14 +49,16 @@ impl PyHandSpec {
         PRESETS.to_vec()
     }
 
-    /// From TOML text or from the path of a TOML file (str or os.PathLike).
+    /// From the path of a TOML file (str or os.PathLike: a regular file of at most 64 kB),
+    /// or, for compatibility, TOML text: a str that contains a newline. A str without
+    /// one is always a path (`HandSpec.from_toml_str` takes text).
     #[staticmethod]
     fn from_toml(source: &Bound<'_, PyAny>) -> PyResult<Self> {
         let py = source.py();
         let is_str = source.is_instance_of::<pyo3::types::PyString>();
         let text: String = if is_str {
             let s: String = source.extract()?;
-            if s.contains('\n') || s.contains('=') {
+            if s.contains('\n') {
                 s
             } else {
                 read(&s)?
@@ -70,11 +72,19 @@ impl PyHandSpec {
         } else {
             return Err(argument(
                 "source",
-                "expected TOML text (str) or a path (str or os.PathLike)",
+                "expected a path (str or os.PathLike) or TOML text (str)",
             ));
         };
         Ok(Self {
             hand: Hand::from_toml(&text).py()?,
+        })
+    }
+
+    /// From TOML text (never read as a path; at most 64 kB).
+    #[staticmethod]
+    fn from_toml_str(text: &str) -> PyResult<Self> {
+        Ok(Self {
+            hand: Hand::from_toml(text).py()?,
         })
     }
 
@@ -330,7 +340,7 @@ impl PyHandSpec {
 
     /// Pickles as its TOML text.
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        let ctor = py.get_type::<PyHandSpec>().getattr("from_toml")?;
+        let ctor = py.get_type::<PyHandSpec>().getattr("from_toml_str")?;
         PyTuple::new(
             py,
             [
@@ -342,12 +352,40 @@ impl PyHandSpec {
 }
 
 fn read(path: &str) -> PyResult<String> {
-    std::fs::read_to_string(path).map_err(|e| {
+    use std::io::Read;
+    let fail = |message: String| {
         crate::errors::to_py(deltahands_core::Error::Io {
             path: path.to_string(),
-            message: format!("cannot read the TOML file ({e}); pass TOML text or an existing path"),
+            message,
         })
-    })
+    };
+    let limit = deltahands_core::hand::MAX_TOML_BYTES;
+    // The kind of file is checked before it is opened: a FIFO would block the open.
+    let meta = std::fs::metadata(path).map_err(|e| {
+        fail(format!(
+            "cannot read the TOML file ({}); pass an existing path, or TOML text to HandSpec.from_toml_str",
+            e.kind()
+        ))
+    })?;
+    if !meta.is_file() {
+        return Err(fail("not a regular file".into()));
+    }
+    if meta.len() > limit as u64 {
+        return Err(fail(format!(
+            "{} bytes, more than the largest hand TOML accepted ({limit})",
+            meta.len()
+        )));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(limit as u64 + 1).read_to_end(&mut bytes))
+        .map_err(|e| fail(format!("cannot read the TOML file ({})", e.kind())))?;
+    if bytes.len() > limit {
+        return Err(fail(format!(
+            "more than the largest hand TOML accepted ({limit} bytes)"
+        )));
+    }
+    String::from_utf8(bytes).map_err(|_| fail("not UTF-8 text".into()))
 }
 
 /// A software synergy: a low-dimensional latent `z` in [-1, 1]^k mapped to fingertip

@@ -347,7 +347,7 @@ class DeltaHandsVectorEnv(_Renders, _Task, VectorEnv):
                 )
             if not mask.any():
                 raise ArgumentError("argument `options['reset_mask']`: at least one value must be True")
-        if states is not None and (isinstance(states, (bytes, bytearray)) or len(states) != self.num_envs):
+        if states is not None and (not isinstance(states, (list, tuple, np.ndarray)) or len(states) != self.num_envs):
             raise ArgumentError(
                 f"argument `options['state']`: expected a sequence of {self.num_envs} states (bytes or None)"
             )

@@ -85,10 +85,12 @@ def as_actions(actions, shape) -> np.ndarray:
         raise ArgumentError(f"argument `actions`: expected real numbers, got dtype {arr.dtype}")
     if arr.shape != tuple(shape):
         raise ArgumentError(f"argument `actions`: expected shape {tuple(shape)}, got {arr.shape}")
-    arr = arr.astype(np.float32)
-    if not np.isfinite(arr).all():
+    # Finiteness is checked and the clip done in the input's precision (at least float64),
+    # so that a finite 1e300 is clipped, not overflowed to inf by the cast to float32.
+    wide = arr if np.issubdtype(arr.dtype, np.floating) and arr.dtype.itemsize >= 8 else arr.astype(np.float64)
+    if not np.isfinite(wide).all():
         raise ArgumentError("argument `actions`: values must be finite (no NaN or inf)")
-    return np.ascontiguousarray(np.clip(arr, -1.0, 1.0))
+    return np.ascontiguousarray(np.clip(wide, -1.0, 1.0).astype(np.float32))
 
 
 __all__ = [

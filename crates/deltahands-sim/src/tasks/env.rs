@@ -158,7 +158,7 @@ impl<T: Task> TaskEnv<T> {
         let refused = |m: String| Error::argument("state", format!("invalid env state: {m}"));
         let p = super::state::decode::<T>(&self.cx.cfg, bytes)?;
         let checked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            self.cx.world.check_snapshot(&p.world)?;
+            self.cx.world.check_snapshot(&p.world, &self.base)?;
             self.cx.driver.check_state(&p.driver)?;
             self.task.check_state(&p.task)?;
             if self.cx.world.trial_steps(&p.world, 2 * self.physics_steps) {

@@ -152,8 +152,21 @@ impl World {
     /// colliders, joints, actuators and extra bodies as this world's own, every pose and
     /// speed finite and within [`bounds`], every actuator within its stroke, the broad
     /// phase's tree well formed and of bounded size. Returns what is wrong.
-    pub fn check_snapshot(&self, snap: &Snapshot) -> Result<(), String> {
-        let me = &self.s;
+    ///
+    /// rapier's sets are compared with `base` (the snapshot this world was built as, never
+    /// one decoded from bytes), both ways and by iteration, so that an arena whose stored
+    /// length disagrees with its entries is refused too.
+    pub fn check_snapshot(&self, snap: &Snapshot, base: &Snapshot) -> Result<(), String> {
+        let consistent = snap.bodies.len() == snap.bodies.iter().count()
+            && snap.colliders.len() == snap.colliders.iter().count()
+            && snap.joints.len() == snap.joints.iter().count()
+            && base.bodies.iter().count() == snap.bodies.len()
+            && base.colliders.iter().count() == snap.colliders.len()
+            && base.joints.iter().count() == snap.joints.len();
+        if !consistent {
+            return Err("its bodies, colliders or joints are not this world's".into());
+        }
+        let me = base;
         if snap.bodies.len() != me.bodies.len() {
             return Err(format!(
                 "holds {} bodies, this world {}",
@@ -210,6 +223,7 @@ impl World {
                 return Err("a joint joins other bodies than this world's".into());
             }
         }
+        let me = &self.s;
         let stroke = self.hand.actuator_stroke();
         if snap.actuators.len() != stroke.len() || snap.tip_force.len() != me.tip_force.len() {
             return Err("holds another number of actuators or fingertips".into());
@@ -236,7 +250,7 @@ impl World {
             return Err("its error message is too long".into());
         }
         snap.extras.check_like(&me.extras, me.tip_force.len())?;
-        check_tree(&snap.broad_phase, &me.broad_phase, snap.colliders.len())
+        check_tree(&snap.broad_phase, snap.colliders.len())
     }
 }
 
@@ -247,16 +261,16 @@ fn tree_of(bp: &BroadPhaseBvh) -> Option<rapier3d::parry::partitioning::Bvh> {
     postcard::take_from_bytes(&bytes).ok().map(|(t, _)| t)
 }
 
-/// The broad phase's tree visits each node once, has as many leaves as this world's, each
-/// a collider index, and bounded finite boxes: so no refit can recurse without end.
-fn check_tree(bp: &BroadPhaseBvh, mine: &BroadPhaseBvh, colliders: usize) -> Result<(), String> {
+/// The broad phase's tree visits each node once, has at most a leaf per collider, each a
+/// collider index, and bounded finite boxes: so no refit can recurse without end.
+fn check_tree(bp: &BroadPhaseBvh, colliders: usize) -> Result<(), String> {
     use std::cell::{Cell, RefCell};
     use std::collections::HashSet;
     let bad = || Err("the broad phase's tree is malformed".to_string());
-    let (Some(t), Some(m)) = (tree_of(bp), tree_of(mine)) else {
+    let Some(t) = tree_of(bp) else {
         return bad();
     };
-    if t.leaf_count() != m.leaf_count() {
+    if t.leaf_count() as usize > colliders {
         return bad();
     }
     let limit = bounds::BVH_NODES_PER_COLLIDER * (colliders + 2);
@@ -286,7 +300,7 @@ fn check_tree(bp: &BroadPhaseBvh, mine: &BroadPhaseBvh, colliders: usize) -> Res
             return bad();
         }
     }
-    if broken.get() || leaves.len() as u32 != m.leaf_count() {
+    if broken.get() || leaves.len() as u32 != t.leaf_count() {
         return bad();
     }
     // With every node visited once and the count bounded, parry's own check cannot recurse
