@@ -30,8 +30,8 @@ class HandSpec:
     @staticmethod
     def from_toml(source: str | PathLike[str]) -> HandSpec:
         """From the path of a TOML file (str or os.PathLike: a regular file of at most 64 kB),
-        or, for compatibility, TOML text: a str that contains a newline. A str without one is
-        always a path (`HandSpec.from_toml_str` takes text)."""
+        or, for compatibility, TOML text: a str that contains a newline. A str without
+        one is always a path (`HandSpec.from_toml_str` takes text)."""
     @staticmethod
     def from_toml_str(text: str) -> HandSpec:
         """From TOML text (never read as a path; at most 64 kB)."""

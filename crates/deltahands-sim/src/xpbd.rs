@@ -227,18 +227,19 @@ pub(crate) fn spec_in_range<S: Serialize>(spec: &S) -> bool {
 
 impl Particles {
     /// Whether `self` (decoded from a state) has the shape of `like` (this world's body):
-    /// as many particles, links and per-tip entries, the same masses and links, held
+    /// as many particles and links (its scratch empty or of those sizes, its per-tip
+    /// entries at most one per tip), a finite mass, the same links, held
     /// particles and tips that exist, positions within 10 m and speeds within 100 m/s.
     pub(crate) fn check_like(&self, like: &Particles, tips: usize) -> Result<(), String> {
         let n = like.x.len();
         if self.x.len() != n
             || self.v.len() != n
             || self.p.len() != n
-            || self.held_mask.len() != like.held_mask.len()
-            || self.gain.len() != like.gain.len()
-            || self.held_force.len() != like.held_force.len()
-            || self.was_squeezed.len() != like.was_squeezed.len()
-            || self.pair_squeezed.len() != like.pair_squeezed.len()
+            || ![0, n].contains(&self.held_mask.len())
+            || ![0, like.links.len()].contains(&self.gain.len())
+            || self.held_force.len() > tips
+            || self.was_squeezed.len() > tips
+            || self.pair_squeezed.len() > tips
             || !(self.inv_mass.is_finite() && self.inv_mass > 0.0)
         {
             return Err(format!(
