@@ -648,13 +648,11 @@ fn check_array_lengths(v: &toml::Value, path: &str) -> Result<()> {
                 check_array_lengths(x, &format!("fingers[{i}]"))?;
             }
         }
-        toml::Value::Array(a) => {
-            if a.len() != 3 {
-                return Err(Error::Config(vec![Problem::new(
-                    path,
-                    format!("must have exactly 3 elements, got {}", a.len()),
-                )]));
-            }
+        toml::Value::Array(a) if a.len() != 3 => {
+            return Err(Error::Config(vec![Problem::new(
+                path,
+                format!("must have exactly 3 elements, got {}", a.len()),
+            )]));
         }
         _ => {}
     }

@@ -169,16 +169,16 @@ fn mutated_states_are_refused_or_step_finitely_on_every_task() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
     let mut failed = Vec::new();
-    for k in 0..TASKS.len() {
+    for (k, task) in TASKS.iter().enumerate() {
         let start = std::time::Instant::now();
         let t = fuzz_task(k, cases, seed);
         eprintln!(
             "state fuzz {}: {t:?} in {:.1} s",
-            TASKS[k].name,
+            task.name,
             start.elapsed().as_secs_f64()
         );
         if t.panics > 0 || t.non_finite > 0 {
-            failed.push(format!("{}: {t:?}", TASKS[k].name));
+            failed.push(format!("{}: {t:?}", task.name));
         }
     }
     assert!(failed.is_empty(), "{failed:?}");

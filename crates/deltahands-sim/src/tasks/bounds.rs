@@ -110,7 +110,8 @@ fn walk(v: &Value, path: &str, range: Option<(f64, f64)>, out: &mut Vec<Problem>
         Value::Number(n) => {
             let x = n.as_f64().unwrap_or(f64::INFINITY);
             let (lo, hi) = range.unwrap_or((-ANY, ANY));
-            if !(x.is_finite() && x >= lo && x <= hi) && !out.iter().any(|q| q.field == path) {
+            let ok = x.is_finite() && x >= lo && x <= hi;
+            if !(ok || out.iter().any(|q| q.field == path)) {
                 out.push(Problem::new(
                     path,
                     format!("must be finite and in [{lo}, {hi}], got {x}"),

@@ -57,7 +57,7 @@ impl Scan {
 
 type R = Result<(), Never>;
 
-impl<'a> ser::Serializer for &'a mut Scan {
+impl ser::Serializer for &mut Scan {
     type Ok = ();
     type Error = Never;
     type SerializeSeq = Self;
@@ -202,7 +202,7 @@ compound!(
     SerializeTupleVariant::serialize_field
 );
 
-impl<'a> ser::SerializeMap for &'a mut Scan {
+impl ser::SerializeMap for &mut Scan {
     type Ok = ();
     type Error = Never;
     fn serialize_key<T: Serialize + ?Sized>(&mut self, k: &T) -> R {
@@ -216,7 +216,7 @@ impl<'a> ser::SerializeMap for &'a mut Scan {
     }
 }
 
-impl<'a> ser::SerializeStruct for &'a mut Scan {
+impl ser::SerializeStruct for &mut Scan {
     type Ok = ();
     type Error = Never;
     fn serialize_field<T: Serialize + ?Sized>(&mut self, _: &'static str, v: &T) -> R {
@@ -227,7 +227,7 @@ impl<'a> ser::SerializeStruct for &'a mut Scan {
     }
 }
 
-impl<'a> ser::SerializeStructVariant for &'a mut Scan {
+impl ser::SerializeStructVariant for &mut Scan {
     type Ok = ();
     type Error = Never;
     fn serialize_field<T: Serialize + ?Sized>(&mut self, _: &'static str, v: &T) -> R {

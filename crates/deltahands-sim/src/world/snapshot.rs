@@ -123,8 +123,9 @@ fn finite_within(v: &Vector3<f64>, bound: f64) -> bool {
 fn check_pose(what: &str, p: &Pose) -> Result<(), String> {
     let q = p.rotation;
     let t = crate::convert::na(p.translation);
-    if !finite_within(&t, bounds::POSITION) || !(q.is_finite() && (q.length() - 1.0).abs() <= 1e-3)
-    {
+    let ok =
+        finite_within(&t, bounds::POSITION) && q.is_finite() && (q.length() - 1.0).abs() <= 1e-3;
+    if !ok {
         return Err(format!(
             "{what} is not a finite pose within {} m of the origin",
             bounds::POSITION
