@@ -2,7 +2,7 @@
 
 Each case of the hostile-input issue raises a `ConfigError` or `ArgumentError` naming its
 field, or is handled as documented (docs/reliability.md, "Threat model"). The Rust side has
-the full lists (crates/deltahands-sim/tests/hostile_config.rs, state_fuzz.rs); this file
+the full lists (crates/deltahands-sim/tests/hostile_input.rs); this file
 checks them through the Python API, with a fixed-seed hypothesis fuzz of the state decoder.
 """
 
