@@ -10,7 +10,8 @@
 //! or be restored and step with finite observations and rewards: no panic, no crash.
 //!
 //! `DH_FUZZ_STATES` sets the cases per task (CI: 2,000; the long mode of
-//! docs/reliability.md: 100,000); `DH_FUZZ_SEED` the seed.
+//! docs/reliability.md: 100,000); `DH_FUZZ_SEED` the seed; `DH_FUZZ_RESEAL` the share of
+//! mutated states resealed (0.5).
 
 use std::time::Instant;
 
@@ -40,7 +41,7 @@ const BAD_F64: [f64; 6] = [
     1e9,
 ];
 
-fn mutate(rng: &mut Pcg64, s: &[u8]) -> Vec<u8> {
+fn mutate(rng: &mut Pcg64, s: &[u8], reseal_p: f64) -> Vec<u8> {
     let mut b = s.to_vec();
     for _ in 0..rng.random_range(1..=3) {
         if b.is_empty() {
@@ -77,7 +78,7 @@ fn mutate(rng: &mut Pcg64, s: &[u8]) -> Vec<u8> {
             }
         }
     }
-    if rng.random_bool(0.5) {
+    if rng.random_bool(reseal_p) {
         reseal(&mut b);
     }
     b
@@ -93,7 +94,7 @@ struct Tally {
     physics_errors: usize,
 }
 
-fn fuzz_task(k: usize, cases: usize, seed: u64) -> Tally {
+fn fuzz_task(k: usize, cases: usize, seed: u64, reseal_p: f64) -> Tally {
     let t = &TASKS[k];
     let h = preset_hand("paper-9").unwrap();
     let mut env = (t.build)(h.clone(), 1, 1, &json!(null), &json!(null)).unwrap();
@@ -113,7 +114,7 @@ fn fuzz_task(k: usize, cases: usize, seed: u64) -> Tally {
     for _ in 0..cases {
         tally.cases += 1;
         let base = &valid[rng.random_range(0..valid.len())];
-        let bytes = mutate(&mut rng, base);
+        let bytes = mutate(&mut rng, base, reseal_p);
         let before = env.get_state(0);
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| env.set_state(0, &bytes)));
         match r {
@@ -172,6 +173,10 @@ fn mutated_states_are_refused_or_step_finitely_on_every_task() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(2000);
+    let reseal_p: f64 = std::env::var("DH_FUZZ_RESEAL")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.5);
     let seed: u64 = std::env::var("DH_FUZZ_SEED")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -179,7 +184,7 @@ fn mutated_states_are_refused_or_step_finitely_on_every_task() {
     let mut failed = Vec::new();
     for (k, task) in TASKS.iter().enumerate() {
         let start = std::time::Instant::now();
-        let t = fuzz_task(k, cases, seed);
+        let t = fuzz_task(k, cases, seed, reseal_p);
         eprintln!(
             "state fuzz {}: {t:?} in {:.1} s",
             task.name,
