@@ -255,6 +255,16 @@ impl<T: Task> TaskEnv<T> {
         // As Gymnasium's TimeLimit: the last allowed step truncates, termination or not.
         out.truncated = self.steps >= self.limit;
         self.write_obs(obs);
+        if !((out.reward as f32).is_finite() && obs.iter().all(|v| v.is_finite())) {
+            // A non-finite reward or observation that the physics checks did not catch is
+            // a physics error too (the contract: the episode ends with `physics_error`).
+            scrub(obs);
+            return StepOut::<T::Info> {
+                truncated: true,
+                physics_error: true,
+                ..StepOut::default()
+            };
+        }
         out
     }
 
