@@ -229,8 +229,9 @@ pub(crate) fn spec_in_range<S: Serialize>(spec: &S) -> bool {
 
 impl Particles {
     /// Whether `self` (decoded from a state) has the shape of `like` (this world's body):
-    /// as many particles and links (its scratch empty or of those sizes, its per-tip
-    /// entries at most one per tip), a finite mass, the same links, held
+    /// as many particles and links (its scratch empty or of that size, its per-tip
+    /// entries at most one per tip; the SIMD solve's colours and gains are not in a state:
+    /// they are rebuilt), a finite mass, the same links, held
     /// particles and tips that exist, positions within 10 m and speeds within 100 m/s.
     pub(crate) fn check_like(&self, like: &Particles, tips: usize) -> Result<(), String> {
         let n = like.x.len();
@@ -238,7 +239,6 @@ impl Particles {
             || self.v.len() != n
             || self.p.len() != n
             || ![0, n].contains(&self.held_mask.len())
-            || ![0, like.links.len()].contains(&self.gain.len())
             || self.held_force.len() > tips
             || self.was_squeezed.len() > tips
             || self.pair_squeezed.len() > tips
