@@ -82,11 +82,21 @@ def to_docs_page(match, src):
     return match.group(1) + posixpath.relpath(page, posixpath.dirname(src)) + match.group(3)
 
 
+def _string(path, name):
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == name for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise ValueError(f"{path}: no {name} string")
+
+
 def env_docstring(name):
-    source = ROOT / "python" / "deltahands" / "envs" / f"{name}.py"
-    for node in ast.parse(source.read_text()).body:
-        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "DOC" for t in node.targets):
-            doc = textwrap.dedent(ast.literal_eval(node.value)).strip()
-            # The docstring's sections become subsections of the page's section.
-            return re.sub(r"^## ", "### ", doc, flags=re.M)
-    raise ValueError(f"{source}: no DOC string")
+    envs = ROOT / "python" / "deltahands" / "envs"
+    source = envs / f"{name}.py"
+    doc = _string(source, "DOC")
+    if "DOC += VERSION_HISTORY_SHARED" in source.read_text():
+        # The Version History entries every task shares (envs/_common.py), as the env's
+        # __doc__ has them.
+        doc += _string(envs / "_common.py", "VERSION_HISTORY_SHARED")
+    doc = textwrap.dedent(doc).strip()
+    # The docstring's sections become subsections of the page's section.
+    return re.sub(r"^## ", "### ", doc, flags=re.M)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._base import DeltaHandsEnv, DeltaHandsVectorEnv
+from ._common import VERSION_HISTORY_SHARED
 from .entry import Curve, TaskEntry
 
 DOC = """
@@ -111,22 +112,8 @@ DOC = """
 
     ## Version History
     - v0, 2026-12-21: first version.
-    - v0, 2026-12-24 (same id; every rollout bit-identical): the time limit has one owner,
-      the env itself (Rust counts and truncates). The id is registered without
-      `max_episode_steps`, so `gymnasium.make` adds no `TimeLimit` wrapper; a level's own
-      limit applies without being passed (the warning about the registered limit is gone),
-      and `env.spec.max_episode_steps` reports the env's limit. `gymnasium.make(id,
-      max_episode_steps=N)` is now Gymnasium's `TimeLimit` above the env's own limit (it can
-      only shorten episodes); `task_config={"max_episode_steps": N}` sets the env's own.
-    - v0, 2026-12-24, later (same id, dynamics unchanged): the vector env's default
-      `autoreset_mode` is next-step, as Gymnasium 1.x's own vector envs (it was same-step),
-      so Gymnasium's vector wrappers and CleanRL-style loops work on the default
-      `gym.make_vec`; same-step and disabled stay selectable. No version bump: the single
-      env, the SB3 `VecEnv` (always same-step), every reward, termination and trained
-      result are unchanged, and code written for same-step that reads `final_obs` fails
-      loudly (the key is absent) rather than silently. An unknown keyword argument raises
-      `UnknownArgumentError`, also a `TypeError` worded as Python's own.
 """
+DOC += VERSION_HISTORY_SHARED
 
 
 def _metrics(infos):

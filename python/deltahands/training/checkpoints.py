@@ -30,6 +30,7 @@ import shutil
 import numpy as np
 
 from ..errors import DeltaHandsError
+from .policy_files import sha256_file
 
 FORMAT, VERSION = "deltahands-checkpoint", 1
 LATEST = "latest.json"
@@ -40,14 +41,6 @@ MAX_FILE_BYTES = 2 << 30
 
 class CheckpointError(DeltaHandsError):
     """A checkpoint could not be written, or is torn, truncated or not one."""
-
-
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _fsync_write(path: str, data: bytes) -> None:
@@ -160,7 +153,7 @@ def verify(ckpt_dir: str, step: int) -> str | None:
         path = os.path.join(folder, fname)
         if not os.path.isfile(path) or os.path.getsize(path) > MAX_FILE_BYTES:
             return f"{path} is missing or over {MAX_FILE_BYTES >> 30} GB"
-        if _sha256(path) != digest:
+        if sha256_file(path) != digest:
             return f"{path} does not match its SHA-256 in the manifest (torn or truncated)"
     return None
 

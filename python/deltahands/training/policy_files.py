@@ -69,7 +69,7 @@ def save_policy(run_dir: str, model, norm) -> dict:
         "act_dim": int(policy.action_space.shape[0]),
         "hidden": [int(m.out_features) for m in layers],
         "activation": acts.pop() if acts else "tanh",
-        "weights_sha256": _sha256(path),
+        "weights_sha256": sha256_file(path),
         "normalize": None,
     }
     if norm is not None and norm.norm_obs:
@@ -90,7 +90,8 @@ def has_policy(run_dir: str) -> bool:
     return os.path.isfile(os.path.join(run_dir, META)) and os.path.isfile(os.path.join(run_dir, WEIGHTS))
 
 
-def _sha256(path: str) -> str:
+def sha256_file(path: str) -> str:
+    """The SHA-256 of a file, read in 1 MB blocks."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -160,7 +161,7 @@ def load_actor(run_dir: str, deterministic: bool = True):
     path = os.path.join(run_dir, WEIGHTS)
     if not os.path.isfile(path) or os.path.getsize(path) > MAX_WEIGHTS_BYTES:
         raise _bad(run_dir, f"{WEIGHTS} is missing, not a regular file or over {MAX_WEIGHTS_BYTES >> 20} MB")
-    if _sha256(path) != meta["weights_sha256"]:
+    if sha256_file(path) != meta["weights_sha256"]:
         raise _bad(run_dir, f"{WEIGHTS} does not match the SHA-256 in {META} (a torn or changed file)")
     try:
         t = load_file(path)
