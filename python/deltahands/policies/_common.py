@@ -25,3 +25,27 @@ def _run_episodes(env_id: str, policy_cls, hand: str, episodes: int, seed: int, 
                     steps.append(n)
                 break
     return wins, finals, steps
+
+
+def deformable_summary(wins: int, episodes: int, perf: list, steps: list) -> dict:
+    """What the cloth's and the cable's scripted evaluations report: success rate, mean final
+    normalised performance, mean and largest steps of a success."""
+    import numpy as np
+
+    return {
+        "success": wins / episodes,
+        "normalized_performance": float(np.mean(perf)),
+        "steps": float(np.mean(steps)) if steps else float("nan"),
+        "max_steps": int(max(steps)) if steps else 0,
+    }
+
+
+def press_down(env):
+    """Holding actions of a task with a translating wrist (the cloth's and the cable's
+    ceiling scene): the actuators held where they are, the wrist lowered."""
+    import numpy as np
+
+    m = env.unwrapped.hand.num_actuators
+    stroke = env.unwrapped.hand.actuator_stroke
+    down = lambda o: np.tile([0.0, 0.0, -1.0], (o.shape[0], 1))  # noqa: E731
+    return lambda o: np.concatenate([2 * o[:, :m] / stroke - 1, down(o)], 1).astype(np.float32)

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..envs._common import layout_slices
 from ..hands import DEFAULT_HAND
-from ._common import _run_episodes
+from ._common import _run_episodes, deformable_summary, press_down
 
 
 class CableScriptedPolicy:
@@ -223,22 +223,12 @@ def evaluate_cable_scripted(hand: str = DEFAULT_HAND, episodes: int = 100, seed:
     wins, perf, steps = _run_episodes(
         "DeltaHands/CableArrange-v0", CableScriptedPolicy, hand, episodes, seed, "normalized_performance", **env_kwargs
     )
-    return {
-        "success": wins / episodes,
-        "normalized_performance": float(np.mean(perf)),
-        "steps": float(np.mean(steps)) if steps else float("nan"),
-        "max_steps": int(max(steps)) if steps else 0,
-    }
+    return deformable_summary(wins, episodes, perf, steps)
 
 
 def hold(env):
-    """The fingertips pressing on the cable (the ceiling's scene): the actuators held, the
-    wrist lowered."""
-    m = env.unwrapped.hand.num_actuators
-    stroke = env.unwrapped.hand.actuator_stroke
-    return lambda o: np.concatenate([2 * o[:, :m] / stroke - 1, np.tile([0.0, 0.0, -1.0], (o.shape[0], 1))], 1).astype(
-        np.float32
-    )
+    """The fingertips pressing on the cable (the ceiling's scene)."""
+    return press_down(env)
 
 
 SCRIPTED = CableScriptedPolicy
