@@ -217,7 +217,7 @@ def record(
         # A synergy's latent stands for the scripted actuator targets within this (m).
         "latent_fit_error_m": {"mean": float(np.mean(fit)), "max": float(np.max(fit))} if fit else None,
     }
-    summary["path"] = _write_dataset(minari, os.path.abspath(out), name, buffers, env, summary)
+    summary["path"] = write_dataset(minari, os.path.abspath(out), name, buffers, env, summary)
     env.close()
     return summary
 
@@ -263,9 +263,10 @@ def _record_episode(env, teacher, ep: int, seed: int, rng, noise: float):
     return buf, bool(info["is_success"]), sum(R)
 
 
-def _write_dataset(minari, root: str, name: str, buffers, env, summary: dict) -> str:
+def write_dataset(minari, root: str, name: str, buffers, env, summary: dict, algorithm: str | None = None) -> str:
     """Write the episodes as Minari dataset `name` under the datasets root `root` (replacing
-    one of that name) with the summary beside it; return its folder."""
+    one of that name) with the summary beside it; return its folder. `algorithm` is the
+    dataset's algorithm name (default: the scripted policy's)."""
     os.makedirs(root, exist_ok=True)
     path = os.path.join(root, *name.split("/"))
     existed = os.path.exists(path)
@@ -280,7 +281,7 @@ def _write_dataset(minari, root: str, name: str, buffers, env, summary: dict) ->
             env=env,
             eval_env=env.spec,
             author_email="deltahands@example.invalid",
-            algorithm_name=f"scripted ({summary['policy']})",
+            algorithm_name=algorithm or f"scripted ({summary['policy']})",
             author="deltahands",
             code_permalink="https://example.invalid/deltahands-gym",
             description=json.dumps(summary),

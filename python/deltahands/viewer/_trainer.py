@@ -5,7 +5,7 @@ docs/architecture.md)."""
 from __future__ import annotations
 
 # The Minari format of `deltahands datasets record`.
-from ..training.demos import DEMO_SEED, _minari, dataset_name  # noqa: F401
+from ..training.demos import DEMO_SEED, _minari, dataset_name, write_dataset  # noqa: F401
 
 # load_actor: a run directory's policy (its pickle-free policy files and config.yaml, or an
 # RLlib run); load_config: a task's shipped training config.

@@ -7,7 +7,6 @@ replay of an episode's actions from its seed regenerates it exactly."""
 
 from __future__ import annotations
 
-import json
 import os
 
 import numpy as np
@@ -105,32 +104,10 @@ class Recorder:
             "policy": "teleoperation (deltahands view)",
             "latent_fit_error_m": None,
         }
-        root = os.path.abspath(out)
-        os.makedirs(root, exist_ok=True)
-        old = os.environ.get("MINARI_DATASETS_PATH")
-        os.environ["MINARI_DATASETS_PATH"] = root
-        try:
-            if name in minari.list_local_datasets():
-                minari.delete_dataset(name)
-            minari.create_dataset_from_buffers(
-                dataset_id=name,
-                buffer=buffers,
-                env=env,
-                eval_env=env.spec,
-                author_email="deltahands@example.invalid",
-                algorithm_name="teleoperation (deltahands view)",
-                author="deltahands",
-                code_permalink="https://example.invalid/deltahands-gym",
-                description=json.dumps(summary),
-            )
-        finally:
-            if old is None:
-                os.environ.pop("MINARI_DATASETS_PATH", None)
-            else:
-                os.environ["MINARI_DATASETS_PATH"] = old
-        path = os.path.join(root, *name.split("/"))
-        with open(os.path.join(path, "deltahands.json"), "w") as f:
-            json.dump(summary, f, indent=2)
+        # The format of `deltahands datasets record` (the trainer's writer, one copy).
+        path = _trainer.write_dataset(
+            minari, os.path.abspath(out), name, buffers, env, summary, algorithm="teleoperation (deltahands view)"
+        )
         summary["path"] = path
         summary["dataset_id"] = name
         return summary
