@@ -128,7 +128,8 @@ def test_evaluate_prints_one_json_line(tmp_path):
 
 def test_a_killed_run_resumes_to_the_uninterrupted_schedule(tmp_path):
     cfg = train.load_config(task="cube")
-    cfg.update(num_envs=4, total_timesteps=4096, seed=3)
+    # Long enough that a fast machine is still training when the signal arrives.
+    cfg.update(num_envs=4, total_timesteps=32768, seed=3)
     cfg["ppo"].update(n_steps=64, batch_size=128, n_epochs=1)
     cfg["eval"] = {"every_timesteps": 1024, "episodes_during": 4, "episodes_final": 4, "seed": 1_000_000}
     cfg["checkpoint"] = {"every_timesteps": 512}
@@ -156,8 +157,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_schedule(tmp_path):
     # Half-way: once a checkpoint exists and some evaluations are done.
     deadline = time.time() + 600
     while not (run / "checkpoint" / "latest.json").exists() and time.time() < deadline:
-        time.sleep(0.2)
-    time.sleep(1.0)
+        time.sleep(0.05)
     p.send_signal(signal.SIGTERM)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 130, out
