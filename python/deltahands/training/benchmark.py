@@ -25,21 +25,19 @@ import datetime
 import json
 import math
 import os
-import platform
 import shutil
-import subprocess
 import sys
-import time
 import traceback
 from dataclasses import dataclass, field
-from importlib import metadata, resources
+from importlib import resources
 
-import numpy as np
 import yaml
 
-from ..errors import ArgumentError, ConfigError, UsefulStateUnavailable
+from ..errors import ArgumentError, ConfigError
 from .config import check as check_train_config
 from .config import read_yaml_file
+from .provenance import PACKAGES, _action_dim, git_commit, machine, uncommitted_sources, versions  # noqa: F401
+from .random_actions import random_action_measure, wilson  # noqa: F401
 from .train import set_dotted
 
 SUITE_KEYS = {"name", "description", "seeds", "random_actions", "tasks"}
@@ -361,176 +359,6 @@ def finished(run_dir: str) -> bool:
         return os.path.isfile(os.path.join(run_dir, "eval.csv"))
     except (OSError, ValueError):
         return False
-
-
-# ---------------------------------------------------------------------------------------
-# Provenance
-
-
-_LOADED: dict = {}
-
-
-def git_commit(path: str | None = None) -> dict:
-    """The git commit of the repository holding this package (or `path`), and whether the
-    working tree had uncommitted changes, as it was when this process first asked: the code a
-    running suite executes is what it imported at its start, even if the checkout moves on."""
-    here = path or os.path.dirname(os.path.abspath(__file__))
-    if here not in _LOADED:
-        _LOADED[here] = _git_commit(here)
-    return _LOADED[here]
-
-
-def uncommitted_sources(suite_path: str) -> list[str] | None:
-    """The files with uncommitted changes that a run of the suite at `suite_path` depends on
-    (the Rust crates, the Python package, the suite and the training configs), when the
-    suite is a file tracked by the git checkout holding this package; None when it is not
-    (a suite of your own, or an installed package: there is no commit to name)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    try:
-        root = subprocess.run(
-            ["git", "rev-parse", "--show-toplevel"], cwd=here, capture_output=True, text=True, timeout=10, check=True
-        ).stdout.strip()
-        suite = os.path.relpath(os.path.realpath(suite_path), os.path.realpath(root))
-        tracked = subprocess.run(
-            ["git", "ls-files", "--error-unmatch", suite], cwd=root, capture_output=True, text=True, timeout=10
-        )
-        if suite.startswith("..") or tracked.returncode != 0:
-            return None
-        paths = ["crates", "python", suite, "training/configs"]
-        out = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no", "--", *paths],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return [line[3:] for line in out.splitlines() if line.strip()]
-
-
-def _git_commit(here: str) -> dict:
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10, check=True
-        ).stdout.strip()
-        status = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        ).stdout
-        return {"commit": commit, "dirty": bool(status.strip())}
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": "unknown", "dirty": None}
-
-
-PACKAGES = ["deltahands", "numpy", "scipy", "torch", "stable-baselines3", "gymnasium", "matplotlib", "pyyaml", "tqdm"]
-
-
-def versions() -> dict:
-    out = {"python": platform.python_version()}
-    for p in PACKAGES:
-        try:
-            out[p] = metadata.version(p)
-        except metadata.PackageNotFoundError:
-            out[p] = None
-    return out
-
-
-def machine() -> dict:
-    return {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(),
-    }
-
-
-def _action_dim(cfg: dict) -> int:
-    import gymnasium as gym
-
-    v = gym.make_vec(
-        cfg["env_id"], num_envs=1, vectorization_mode="vector_entry_point", num_threads=1, **cfg.get("env", {})
-    )
-    n = int(v.single_action_space.shape[0])
-    v.close()
-    return n
-
-
-# ---------------------------------------------------------------------------------------
-# The training-free measure: random action sequences that reach a useful contact state
-
-
-def random_action_measure(
-    env_id: str, env_kwargs: dict, samples: int = 256, sequence: int = 2, hold_steps: int = 30, seed: int = 0
-) -> dict:
-    """Training-free: the fraction of `samples` random action sequences (`sequence` actions
-    drawn uniformly in the action box, absolute targets, each held for `hold_steps` env
-    steps, from the task's start state) that end in the task's useful contact state
-    (the task's `TaskEntry.useful_state`). An episode that ends before the sequence does counts as a failure.
-    Returns counts, the fraction with a 95% Wilson interval, and the state's description."""
-    import gymnasium as gym
-
-    from .. import tasks
-
-    entry = tasks.get(env_id)
-    if entry.useful_state is None:
-        return {"available": False, "reason": f"no useful-state test for {entry.name} (its TaskEntry.useful_state)"}
-    desc, test = entry.useful_state
-    kw = dict(env_kwargs)
-    kw["action_mode"] = "absolute"
-    # Same-step: an env's ended episode is counted at its end (`alive`), as the measure was defined.
-    kw["autoreset_mode"] = "same_step"
-    venv = gym.make_vec(env_id, num_envs=int(samples), vectorization_mode="vector_entry_point", **kw)
-    try:
-        obs, _ = venv.reset(seed=int(seed))
-        rng = np.random.default_rng(int(seed))
-        alive = np.ones(venv.num_envs, bool)
-        shape = venv.action_space.shape
-        info = {}
-        t0 = time.perf_counter()
-        for _ in range(int(sequence)):
-            a = rng.uniform(-1.0, 1.0, shape).astype(np.float32)
-            for _ in range(int(hold_steps)):
-                obs, _, term, trunc, info = venv.step(a)
-                alive &= ~(term | trunc)
-        try:
-            ok = alive & test(venv, obs, info)
-        except UsefulStateUnavailable as e:
-            return {"available": False, "reason": f"{env_id}: {e}", "state": desc}
-        k, n = int(ok.sum()), int(venv.num_envs)
-        lo, hi = wilson(k, n)
-        return {
-            "available": True,
-            "state": desc,
-            "useful": k,
-            "samples": n,
-            "fraction": k / n,
-            "ci95": [lo, hi],
-            "episodes_ended": int((~alive).sum()),
-            "sequence": int(sequence),
-            "hold_steps": int(hold_steps),
-            "seed": int(seed),
-            "action_dim": int(shape[1]),
-            "env_steps": int(sequence) * int(hold_steps) * n,
-            "wall_time_s": time.perf_counter() - t0,
-        }
-    finally:
-        venv.close()
-
-
-def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """95% Wilson score interval of a binomial proportion k / n."""
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
 
 
 # ---------------------------------------------------------------------------------------
